@@ -1,14 +1,17 @@
 //! Calibration workflow: procedures that move one axis, fit friction, gravity and inertia
 //! with [`crate::ident`], verify the result with the RTOB and store it as TOML.
 //!
-//! Everything here is pure except [`file`] (files) and works on any [`CalibAxis`]; today the
-//! only implementation is the lockstep simulation [`SimCalibAxis`]. Identified torques are
+//! Everything here is pure except [`file`] (files) and works on any [`CalibAxis`]: the
+//! lockstep plant [`SimCalibAxis`] (unit tests) or [`CycleCalibAxis`], the daemon's
+//! real-time cycle over any bus (the `rtobd calibrate` tool). Identified torques are
 //! in the DOB's units: the DOB knows only `K_tn`, so a fitted torque is the true one times
 //! `K_tn/K_t` (and inertia likewise). Use them with `torque-constant = K_tn` in the RTOB.
 
+mod bus_axis;
 pub mod file;
 mod procedure;
 
+pub use bus_axis::CycleCalibAxis;
 pub use procedure::{
     describe_plan, run_friction, run_gravity, run_inertia, verify, CalibAxis, FrictionPlan,
     FrictionPoint, FrictionResult, FrictionSample, GravityPlan, GravityResult, GravitySample,
@@ -50,6 +53,8 @@ pub enum CalibError {
     },
     /// Stopped by the operator (Ctrl-C) or the axis stopped answering.
     Aborted,
+    /// The real-time cycle latched a fault (flags and axes as in the status wire format).
+    AxisFault { flags: u32, axis_mask: u32 },
 }
 
 impl fmt::Display for CalibError {
@@ -93,6 +98,13 @@ impl fmt::Display for CalibError {
                 "{what}: residual RMS {rms_nm:.3e} N*m exceeds {limit_nm:.3e} N*m; the model \
                  does not explain the data: check for contact with the environment, a loose \
                  coupling or noise, and repeat"
+            ),
+            Self::AxisFault { flags, axis_mask } => write!(
+                f,
+                "the real-time loop latched a fault: {} (flags {flags:#x}, axes mask \
+                 {axis_mask:#x}); the drives were stopped and disabled, nothing was written; \
+                 fix the cause and run the procedure again",
+                crate::rt::describe_faults(flags)
             ),
             Self::Aborted => f.write_str(
                 "aborted (operator or axis stopped); the axis was left stopped, nothing was \

@@ -37,8 +37,10 @@ fn lt(a: f64, b: f64) -> bool {
 /// One axis as the procedures drive it.
 pub trait CalibAxis {
     /// One control cycle: `accel_ref_rad_s2` = acceleration control with DOB, else
-    /// `torque_nm` = direct motor torque (nominal units), neither = zero torque. Returns the
-    /// estimate of this cycle, None when the axis stopped (fault, disabled).
+    /// `torque_nm` = direct motor torque (nominal units), neither = rest (the axis's hold:
+    /// gravity compensation and damping where it has them, else zero torque). Returns the
+    /// estimate of this cycle, None when the axis stopped (fault, disabled; see
+    /// [`CalibAxis::stop_reason`]).
     fn step(
         &mut self,
         accel_ref_rad_s2: Option<f64>,
@@ -54,6 +56,10 @@ pub trait CalibAxis {
     fn last_torque_nm(&self) -> f64;
     /// Give the RTOB a new model (the estimator may restart: let it settle).
     fn set_rtob_model(&mut self, model: RtobModel);
+    /// Why `step` returned None (a latched fault), when the axis knows.
+    fn stop_reason(&self) -> Option<CalibError> {
+        None
+    }
 }
 
 /// A lockstep simulated axis: plant -> estimator -> acceleration controller.
@@ -213,7 +219,10 @@ impl<'a, 'g> Runner<'a, 'g> {
         guard: &'a mut Guard<'g>,
         total_s: f64,
     ) -> Result<Self, CalibError> {
-        let last = axis.step(None, None).ok_or(CalibError::Aborted)?;
+        let last = match axis.step(None, None) {
+            Some(e) => e,
+            None => return Err(axis.stop_reason().unwrap_or(CalibError::Aborted)),
+        };
         guard.limits.check_position(last.theta_rad)?;
         Ok(Self {
             axis,
@@ -253,7 +262,9 @@ impl<'a, 'g> Runner<'a, 'g> {
         if self.guard.abort.is_some_and(|a| a.load(Ordering::Relaxed)) {
             return Err(CalibError::Aborted);
         }
-        let est = self.axis.step(accel, torque).ok_or(CalibError::Aborted)?;
+        let Some(est) = self.axis.step(accel, torque) else {
+            return Err(self.axis.stop_reason().unwrap_or(CalibError::Aborted));
+        };
         self.last = est;
         self.t_s += self.dt();
         self.guard.limits.check_position(est.theta_rad)?;
@@ -273,7 +284,7 @@ impl<'a, 'g> Runner<'a, 'g> {
         Ok(est)
     }
 
-    /// Zero torque for a few cycles (no limit checks: stopping must not fail).
+    /// Rest for a few cycles (no limit checks: stopping must not fail).
     fn stop(&mut self) {
         for _ in 0..3 {
             if self.axis.step(None, None).is_none() {
@@ -355,6 +366,8 @@ pub struct FrictionPlan {
     pub ramp_rad_s2: f64,
     /// Largest acceptable fit residual, N*m.
     pub max_residual_nm: f64,
+    /// Optional terms (a fixed Stribeck velocity: then also slow speeds are needed).
+    pub fit: FrictionFitOptions,
 }
 
 impl FrictionPlan {
@@ -367,6 +380,7 @@ impl FrictionPlan {
             start_rad,
             ramp_rad_s2: 2000.0,
             max_residual_nm: 0.01 * rated_torque_motor_nm,
+            fit: FrictionFitOptions::default(),
         }
     }
 
@@ -488,7 +502,7 @@ pub fn run_friction(
         .iter()
         .map(|s| (s.omega_rad_s, s.dob_nm, s.theta_load_rad))
         .collect();
-    let fit = fit_friction_gravity(&rows, FrictionFitOptions::default())?;
+    let fit = fit_friction_gravity(&rows, plan.fit)?;
     if !le(fit.friction.residual_rms_nm, plan.max_residual_nm) {
         return Err(CalibError::ResidualTooHigh {
             what: "friction fit",
@@ -835,6 +849,9 @@ pub struct VerifyResult {
 }
 
 /// Free motion with the RTOB using `model`: it must read about zero.
+///
+/// A free-motion run that reads more than the plan's bound is not an error here
+/// (`passed` is false): the caller decides; `rtobd calibrate` then writes nothing.
 pub fn verify(
     axis: &mut dyn CalibAxis,
     model: RtobModel,

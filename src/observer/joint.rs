@@ -149,6 +149,19 @@ impl JointEstimator {
         &self.nominal
     }
 
+    /// Swap the RTOB's model (calibration verification) while the velocity estimate and
+    /// the DOBs, which control may be using, run on undisturbed. The RTOB restarts from
+    /// zero and settles with its own cut-off. Real-time safe.
+    pub fn set_rtob_model(&mut self, config: &ObserverConfig, rtob_model: RtobModel) {
+        self.rtob_model = rtob_model;
+        self.rtob = PseudoDerivativeObserver::new(
+            config.rtob_cutoff_rad_s,
+            rtob_model.inertia_kg_m2,
+            config.period_s,
+            config.discretization,
+        );
+    }
+
     /// The next sample comes `periods` sampling periods after the last (an overrun
     /// skipped some). Real-time safe.
     pub fn note_elapsed_periods(&mut self, periods: u32) {

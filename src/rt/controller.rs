@@ -52,10 +52,26 @@ pub struct StopSpec {
     pub stop_cycles: u32,
 }
 
+/// What an axis does in identify mode (one axis at a time is typical; the others hold).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IdentifyCommand {
+    /// Velocity loop to this speed, reference ramped at the axis's acceleration limit,
+    /// motor rad/s (the daemon's `rtobctl identify` motions).
+    Velocity(f64),
+    /// Acceleration control with the DOB, motor rad/s^2 (calibration: the caller closes
+    /// its own position or velocity loop around it every cycle).
+    Acceleration(f64),
+    /// This torque directly, no DOB, no feedforward, N*m in nominal units (calibration:
+    /// inertia steps).
+    Torque(f64),
+}
+
 /// Per-axis output of one cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AxisOutput {
     pub estimate: JointEstimate,
+    /// What the control law asked for before current limiting, N*m (nominal units).
+    pub requested_torque_nm: f64,
     /// Torque to command, N*m (nominal units: `K_tn*i_ref`).
     pub torque_nm: f64,
     /// The current that torque means, A.
@@ -72,8 +88,8 @@ struct AxisState {
     held_current_a: f64,
     held_feedforward_nm: f64,
     last_theta_rad: f64,
-    /// Identification speed target and the ramped reference, rad/s.
-    identify_target: Option<f64>,
+    /// Identification command, and the ramped velocity reference, rad/s.
+    identify: Option<IdentifyCommand>,
     identify_ref_rad_s: f64,
 }
 
@@ -110,7 +126,7 @@ impl Controller {
                     held_current_a: 0.0,
                     held_feedforward_nm: 0.0,
                     last_theta_rad: 0.0,
-                    identify_target: None,
+                    identify: None,
                     identify_ref_rad_s: 0.0,
                 })
                 .collect(),
@@ -159,7 +175,7 @@ impl Controller {
         }
         if mode != Mode::Identify {
             for a in &mut self.axes {
-                a.identify_target = None;
+                a.identify = None;
             }
         }
         self.mode = mode;
@@ -168,10 +184,27 @@ impl Controller {
     /// Start an identification motion: axis `axis` runs at `omega_rad_s` (ramped). Only in
     /// identify mode. Real-time safe.
     pub fn set_identify_velocity(&mut self, axis: usize, omega_rad_s: Option<f64>) -> bool {
+        self.set_identify_command(axis, omega_rad_s.map(IdentifyCommand::Velocity))
+    }
+
+    /// Command axis `axis` in identify mode (None: it holds). Only in identify mode; false
+    /// otherwise or for an unknown axis. Real-time safe.
+    pub fn set_identify_command(&mut self, axis: usize, command: Option<IdentifyCommand>) -> bool {
         if self.mode != Mode::Identify || axis >= self.axes.len() {
             return false;
         }
-        self.axes[axis].identify_target = omega_rad_s;
+        self.axes[axis].identify = command;
+        true
+    }
+
+    /// Give axis `axis`'s RTOB a new model (calibration verification); the RTOB restarts,
+    /// velocity and DOB run on. Real-time safe.
+    pub fn set_rtob_model(&mut self, axis: usize, model: RtobModel) -> bool {
+        let Some(a) = self.axes.get_mut(axis) else {
+            return false;
+        };
+        a.spec.rtob_model = model;
+        a.estimator.set_rtob_model(&a.spec.observer, model);
         true
     }
 
@@ -252,8 +285,16 @@ impl Controller {
                     Some(acc) => (s.nominal.inertia_kg_m2 * acc + e.dob_residual_nm + ff, ff),
                     None => (hold() + ff, ff),
                 },
-                Mode::Identify => match a.identify_target {
-                    Some(target) => {
+                Mode::Identify => match a.identify {
+                    Some(IdentifyCommand::Acceleration(acc)) => {
+                        a.identify_ref_rad_s = e.omega_rad_s;
+                        (s.nominal.inertia_kg_m2 * acc + e.dob_residual_nm + ff, ff)
+                    }
+                    Some(IdentifyCommand::Torque(t)) => {
+                        a.identify_ref_rad_s = e.omega_rad_s;
+                        (t, 0.0)
+                    }
+                    Some(IdentifyCommand::Velocity(target)) => {
                         let dv = s.identify_accel_limit_rad_s2 * self.period_s;
                         a.identify_ref_rad_s += (target - a.identify_ref_rad_s).clamp(-dv, dv);
                         let acc = VelocityAcceleration {
@@ -275,6 +316,7 @@ impl Controller {
             let cmd = a.control.torque_to_current(torque);
             a.held_current_a = cmd.current_a;
             a.held_feedforward_nm = if cmd.saturated { 0.0 } else { used_ff };
+            out[i].requested_torque_nm = torque;
             out[i].current_a = cmd.current_a;
             out[i].torque_nm = cmd.current_a * s.nominal.torque_constant_nm_per_a;
             out[i].saturated = cmd.saturated;

@@ -282,6 +282,29 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         self.stop_requested
     }
 
+    /// Command axis `axis` in identify mode for the following cycles (the calibration
+    /// tool, which runs the cycle in its own thread). False when not in identify mode, the
+    /// axis is unknown, or a fault is latched. Real-time safe.
+    pub fn set_identify_command(
+        &mut self,
+        axis: usize,
+        command: Option<super::IdentifyCommand>,
+    ) -> bool {
+        !self.latch.is_faulted() && self.controller.set_identify_command(axis, command)
+    }
+
+    /// Swap axis `axis`'s RTOB model (calibration verification). Real-time safe.
+    pub fn set_rtob_model(&mut self, axis: usize, model: crate::observer::RtobModel) -> bool {
+        self.controller.set_rtob_model(axis, model)
+    }
+
+    /// Whether every drive reports enabled.
+    pub fn all_enabled(&self) -> bool {
+        self.axes
+            .iter()
+            .all(|a| a.drive.feedback().status == crate::drive::AxisStatus::Enabled)
+    }
+
     /// Ask every drive to enable (the codecs walk them through their state machines over
     /// the next cycles; torque stays zero until they are enabled).
     pub fn enable_drives(&mut self) {

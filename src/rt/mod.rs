@@ -12,7 +12,9 @@ pub mod histogram;
 pub mod safety;
 pub mod sched;
 
-pub use controller::{exact_axis_spec, AxisOutput, AxisSpec, Controller, Mode, PairSpec, StopSpec};
+pub use controller::{
+    exact_axis_spec, AxisOutput, AxisSpec, Controller, IdentifyCommand, Mode, PairSpec, StopSpec,
+};
 pub use cycle::{
     Command, CommandRefusal, Cycle, CycleConfig, Event, LoopStats, NoTelemetry, Telemetry,
 };

@@ -1,25 +1,41 @@
-//! `rtobd calibrate`: friction, gravity and inertia identification of one axis.
+//! `rtobd calibrate`: friction, gravity and inertia identification of one axis, then a
+//! free-motion verification, written to a calibration file the daemon loads.
 //!
-//! For now only against the built-in simulation of the configured axis (`[bus] kind =
-//! "sim"`): calibrating hardware through the running daemon is not yet implemented.
+//! The tool owns the bus for the duration (the daemon must be stopped): it brings the
+//! drives up and runs the daemon's real-time cycle (codecs, watchdogs, safety latch) in
+//! this thread, commanding one axis in identify mode while the others hold. The bus is
+//! the configured one: SocketCAN (hardware, or vcan with `vcan-sim`) or the built-in
+//! simulation, which runs in lockstep and without its configured disturbance and hand
+//! (a calibration is taken with nothing touching the joint).
 
 use anyhow::{bail, Context};
+use crossbeam_channel::bounded;
+use indicatif::{ProgressBar, ProgressStyle};
+use rtobd::bus::{CanBus, SimBus, SimBusMode, SocketCanBus};
 use rtobd::calib::file::{
     commit, csv_text, write_atomic, CalibrationFile, FrictionSection, GravitySection,
     InertiaSection, VerifySection, DOB_UNITS,
 };
 use rtobd::calib::{
     describe_plan, run_friction, run_gravity, run_inertia, verify, CalibAxis, CalibError,
-    FrictionPlan, FrictionResult, GravityPlan, GravityResult, Guard, InertiaPlan, InertiaResult,
-    SimCalibAxis, SoftLimits, VerifyPlan, VerifyResult,
+    CycleCalibAxis, FrictionPlan, FrictionResult, GravityPlan, GravityResult, Guard, InertiaPlan,
+    InertiaResult, SoftLimits, VerifyPlan, VerifyResult,
 };
 use rtobd::config::{AxisSettings, BusKind, Config};
+use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
+use rtobd::ident::FrictionFitOptions;
 use rtobd::model::{FrictionParams, GravityModel};
 use rtobd::observer::RtobModel;
 use rtobd::plot::{write_png, Panel, Series};
+use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
+use rtobd::rt::sched::make_current_thread_realtime;
+use rtobd::rt::{Command, Controller, Cycle, Event, NoTelemetry};
+use rtobd::sim::Environment;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
 
 static ABORT: AtomicBool = AtomicBool::new(false);
 
@@ -28,13 +44,29 @@ extern "C" fn on_sigint(_: libc::c_int) {
 }
 
 const USAGE: &str = "usage: rtobd calibrate <friction|gravity|inertia|all> --axis NAME \
-                     [--config FILE] [--yes] [--out DIR] [--plot]";
+                     [--config FILE] [--yes] [--out DIR] [--plot] [--speeds W1,W2,..] \
+                     [--settle-s S] [--measure-s S] [--sweep-speed-rad-s W] \
+                     [--stribeck-velocity-rad-s W]";
 
-pub fn run(args: &[String]) -> anyhow::Result<()> {
+/// What to run and how, from the command line.
+struct Options {
+    what: (bool, bool, bool),
+    axis: String,
+    out: PathBuf,
+    yes: bool,
+    plot: bool,
+    speeds_rad_s: Option<Vec<f64>>,
+    settle_s: Option<f64>,
+    measure_s: Option<f64>,
+    sweep_speed_rad_s: Option<f64>,
+    stribeck_velocity_rad_s: Option<f64>,
+}
+
+fn parse(args: &[String]) -> anyhow::Result<(Options, Option<PathBuf>)> {
     let Some(what) = args.first().map(String::as_str) else {
         bail!("{USAGE}");
     };
-    let (do_f, do_g, do_i) = match what {
+    let what = match what {
         "friction" => (true, false, false),
         "gravity" => (false, true, false),
         "inertia" => (false, false, true),
@@ -42,78 +74,205 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
         other => bail!("unknown calibration `{other}`\n{USAGE}"),
     };
     let rest = &args[1..];
-    crate::check_flags(rest, &["--axis", "--config", "--out"], &["--yes", "--plot"])?;
+    crate::check_flags(
+        rest,
+        &[
+            "--axis",
+            "--config",
+            "--out",
+            "--speeds",
+            "--settle-s",
+            "--measure-s",
+            "--sweep-speed-rad-s",
+            "--stribeck-velocity-rad-s",
+        ],
+        &["--yes", "--plot"],
+    )?;
     let value = |name: &str| -> Option<&String> {
         rest.iter()
             .position(|a| a == name)
             .and_then(|i| rest.get(i + 1))
     };
-    let axis_name = value("--axis").with_context(|| format!("--axis NAME is required\n{USAGE}"))?;
-    let out = PathBuf::from(value("--out").map_or("calibration", |s| s.as_str()));
-    let yes = rest.iter().any(|a| a == "--yes");
-    let plot = rest.iter().any(|a| a == "--plot");
-    let (cfg, cfg_path) = Config::lookup(value("--config").map(Path::new))?;
-    if cfg.bus.kind != BusKind::Sim {
-        bail!(
-            "{}: [bus] kind is not \"sim\"; hardware calibration through the running daemon is \
-             not yet implemented; run with a simulated configuration such as config/sim.toml",
-            cfg_path.display()
-        );
-    }
-    let ax = cfg
-        .axes
-        .iter()
-        .find(|a| &a.name == axis_name)
-        .with_context(|| format!("no axis named `{axis_name}` in {}", cfg_path.display()))?;
-    println!(
-        "NOTE: calibrating the built-in simulation of axis `{}` ({}); hardware calibration \
-         through the running daemon is not yet implemented.",
-        ax.name,
-        cfg_path.display()
-    );
+    let positive = |name: &str| -> anyhow::Result<Option<f64>> {
+        match value(name) {
+            None => Ok(None),
+            Some(v) => match v.parse::<f64>() {
+                Ok(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
+                _ => bail!("{name}: `{v}` is not a positive number"),
+            },
+        }
+    };
+    let speeds_rad_s = match value("--speeds") {
+        None => None,
+        Some(list) => {
+            let v: Vec<f64> = list
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .ok()
+                .filter(|v: &Vec<f64>| v.len() >= 2 && v.iter().all(|x| x.is_finite() && *x > 0.0))
+                .with_context(|| {
+                    format!(
+                        "--speeds: `{list}` must be at least two positive speeds in motor \
+                         rad/s separated by commas, e.g. 20,40,70,100"
+                    )
+                })?;
+            Some(v)
+        }
+    };
+    let options = Options {
+        what,
+        axis: value("--axis")
+            .with_context(|| format!("--axis NAME is required\n{USAGE}"))?
+            .clone(),
+        out: PathBuf::from(value("--out").map_or("calibration", |s| s.as_str())),
+        yes: rest.iter().any(|a| a == "--yes"),
+        plot: rest.iter().any(|a| a == "--plot"),
+        speeds_rad_s,
+        settle_s: positive("--settle-s")?,
+        measure_s: positive("--measure-s")?,
+        sweep_speed_rad_s: positive("--sweep-speed-rad-s")?,
+        stribeck_velocity_rad_s: positive("--stribeck-velocity-rad-s")?,
+    };
+    Ok((options, value("--config").map(PathBuf::from)))
+}
+
+/// The plans of one run, from the axis's limits and the flags.
+struct Plans {
+    gravity: GravityPlan,
+    friction: FrictionPlan,
+    inertia: InertiaPlan,
+}
+
+fn plans(ax: &AxisSettings, o: &Options) -> Plans {
     let limits = SoftLimits::from_axis(ax);
     let rated = ax.rated_torque_motor_nm();
     let ratio = ax.gearbox.ratio;
     let mid = 0.5 * (limits.position_min_rad + limits.position_max_rad);
-    let gplan = GravityPlan::default_for(&limits, ratio, rated);
-    let mut fplan = FrictionPlan::default_at(mid, rated);
-    fplan.start_rad = mid - 0.5 * fplan.max_travel_rad();
-    let iplan = InertiaPlan::default_for(&limits, &ax.nominal, ax.identified.gravity.as_ref());
+    let mut gravity = GravityPlan::default_for(&limits, ratio, rated);
+    if let Some(w) = o.sweep_speed_rad_s {
+        gravity.speed_rad_s = w;
+    }
+    let mut friction = FrictionPlan::default_at(mid, rated);
+    if let Some(ws) = o.stribeck_velocity_rad_s {
+        // The Stribeck term needs speeds below 2*w_s and above: add slow ones.
+        let mut v = vec![0.5 * ws, ws, 1.5 * ws];
+        v.extend(&friction.speeds_rad_s);
+        friction.speeds_rad_s = v;
+    }
+    if let Some(v) = &o.speeds_rad_s {
+        friction.speeds_rad_s = v.clone();
+    }
+    if let Some(s) = o.settle_s {
+        friction.settle_s = s;
+    }
+    if let Some(s) = o.measure_s {
+        friction.measure_s = s;
+    }
+    friction.start_rad = mid - 0.5 * friction.max_travel_rad();
+    let inertia = InertiaPlan::default_for(&limits, &ax.nominal, ax.identified.gravity.as_ref());
+    Plans {
+        gravity,
+        friction,
+        inertia,
+    }
+}
+
+pub fn run(args: &[String]) -> anyhow::Result<()> {
+    let (opts, config) = parse(args)?;
+    let (mut cfg, cfg_path) = Config::lookup(config.as_deref())?;
+    let index = cfg
+        .axes
+        .iter()
+        .position(|a| a.name == opts.axis)
+        .with_context(|| {
+            let names: Vec<&str> = cfg.axes.iter().map(|a| a.name.as_str()).collect();
+            format!(
+                "no axis named `{}` in {} (axes: {})",
+                opts.axis,
+                cfg_path.display(),
+                names.join(", ")
+            )
+        })?;
+    if std::os::unix::net::UnixStream::connect(&cfg.daemon.command_socket).is_ok() {
+        bail!(
+            "rtobd is running (its control socket {} answers) and owns the bus; stop it first \
+             (`systemctl stop rtobd`), calibrate, then start it again",
+            cfg.daemon.command_socket.display()
+        );
+    }
+    if cfg.bus.kind == BusKind::Sim {
+        for a in &mut cfg.axes {
+            a.sim.environment = Environment::default();
+        }
+        println!(
+            "NOTE: {} uses the built-in simulated bus: calibrating its simulated axis in \
+             lockstep (as fast as it computes), with no disturbance or hand acting on it.",
+            cfg_path.display()
+        );
+    }
+    let ax = cfg.axes[index].clone();
+    let plans = plans(&ax, &opts);
+    let limits = SoftLimits::from_axis(&ax);
+    let (do_f, do_g, do_i) = opts.what;
     print!(
         "{}",
         describe_plan(
             &ax.name,
-            ratio,
-            do_f.then_some(&fplan),
-            do_g.then_some(&gplan),
-            do_i.then_some(&iplan),
+            ax.gearbox.ratio,
+            do_f.then_some(&plans.friction),
+            do_g.then_some(&plans.gravity),
+            do_i.then_some(&plans.inertia),
             &limits
         )
     );
-    if !yes && !confirm()? {
+    if cfg.axes.len() > 1 {
+        println!(
+            "The other axes are enabled and hold where they are (gravity compensation and \
+             damping)."
+        );
+    }
+    println!("Ctrl-C stops every axis (damped stop, then the drives are disabled).");
+    if !opts.yes && !confirm()? {
         bail!("not confirmed; nothing moved");
     }
     // SAFETY: the handler only stores to an atomic.
     unsafe {
         libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_sigint as *const () as libc::sighandler_t);
     }
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let path = out.join(format!("{}.toml", ax.name));
-    let mut sim = SimCalibAxis::from_axis(ax);
-    let outcome = calibrate(
-        &mut sim,
-        ax,
-        &out,
-        (do_f, do_g, do_i),
-        (&gplan, &fplan),
-        plot,
-    );
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("creating {}", opts.out.display()))?;
+    let parts = cycle_parts(&cfg)?;
+    let method = match cfg.bus.kind {
+        BusKind::Sim => "built-in simulation (lockstep, [axis.sim], free motion)".to_string(),
+        BusKind::Socketcan => format!("SocketCAN {}", cfg.bus.interface),
+    };
+    let outcome = match cfg.bus.kind {
+        BusKind::Sim => {
+            let bus = SimBus::new(SimBusMode::Lockstep, sim_drives(&cfg)?);
+            on_bus(bus, &cfg, parts, index, &opts, &plans, &method)?
+        }
+        BusKind::Socketcan => {
+            let sc = cfg.socketcan_config().expect("socketcan bus");
+            let bus = SocketCanBus::open(&sc)?;
+            on_bus(bus, &cfg, parts, index, &opts, &plans, &method)?
+        }
+    };
+    let path = opts.out.join(format!("{}.toml", ax.name));
     let file = outcome.as_ref().map(|(f, _)| f.clone()).map_err(|e| *e);
     let written = commit(&path, &file)?;
     match outcome {
         Ok((_, table)) => {
             println!("{table}");
             println!("wrote {}", path.display());
+            println!(
+                "load it with `calibration-file = \"{}\"` in [axis.identified] of axis `{}`",
+                std::fs::canonicalize(&path)
+                    .unwrap_or(path.clone())
+                    .display(),
+                ax.name
+            );
             Ok(())
         }
         Err(e) => {
@@ -127,6 +286,75 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
     }
 }
 
+/// Bring the drives up, run the procedures on axis `index`, stop and take the drives down.
+fn on_bus<B: CanBus>(
+    mut bus: B,
+    cfg: &Config,
+    parts: CycleParts,
+    index: usize,
+    opts: &Options,
+    plans: &Plans,
+    method: &str,
+) -> anyhow::Result<Outcome> {
+    for s in &parts.cia402_startup {
+        bring_up_cia402(&mut bus, s, 200_000_000)
+            .map_err(|e| anyhow::anyhow!("drive bring-up failed (node {}): {e}", s.node.get()))?;
+    }
+    if cfg.bus.kind == BusKind::Socketcan {
+        let report = make_current_thread_realtime(
+            cfg.daemon.realtime_priority.clamp(1, 99) as u8,
+            &cfg.daemon.cpu_affinity,
+        );
+        for r in &report.refusals {
+            eprintln!("warning: {r}; the loop runs without real-time guarantees");
+        }
+    }
+    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
+    let (ev_tx, ev_rx) = bounded::<Event>(256);
+    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
+    let cycle = Cycle::new(
+        bus,
+        NoTelemetry,
+        parts.cycle,
+        parts.drives,
+        controller,
+        cmd_rx,
+        ev_tx,
+    );
+    let ax = &cfg.axes[index];
+    let mut axis = CycleCalibAxis::new(
+        cycle,
+        cmd_tx,
+        ev_rx,
+        index,
+        parts.axes[index],
+        ax.gearbox.ratio,
+    );
+    let ui = ProgressUi::spawn();
+    let outcome = match axis.start() {
+        Ok(()) => calibrate(&mut axis, ax, opts, plans, method, &ui.state),
+        Err(e) => Err(e),
+    };
+    axis.shut_down();
+    ui.finish();
+    let stats = axis.cycle_mut().stats().clone();
+    println!(
+        "loop: {} cycles, {} overruns ({} periods skipped), {} cycles without feedback; \
+         wake-up latency p50 {} us, p99 {} us, max {} us",
+        stats.cycles,
+        stats.overruns,
+        stats.skipped_periods,
+        stats.missed_feedback,
+        stats.wakeup_latency.percentile_ns(0.5) / 1000,
+        stats.wakeup_latency.percentile_ns(0.99) / 1000,
+        stats.wakeup_latency.max_ns() / 1000
+    );
+    for s in &parts.cia402_startup {
+        let _ = take_down_cia402(&mut axis.cycle_mut().bus, s);
+    }
+    Ok(outcome)
+}
+
 fn confirm() -> anyhow::Result<bool> {
     print!("Type `yes` to start: ");
     std::io::stdout().flush()?;
@@ -135,30 +363,107 @@ fn confirm() -> anyhow::Result<bool> {
     Ok(line.trim() == "yes")
 }
 
-fn progress(label: &'static str) -> impl FnMut(f64) {
-    move |f| {
-        eprint!("\r{label}: {:5.1} %", 100.0 * f);
-        let _ = std::io::stderr().flush();
+/// Progress shared with the UI thread: the loop thread only stores two atomics.
+#[derive(Default)]
+struct ProgressState {
+    /// 1 + index into [`STAGES`]; 0 = none yet.
+    stage: AtomicUsize,
+    /// Fraction done, f64 bits.
+    fraction: AtomicU64,
+    done: AtomicBool,
+}
+
+const STAGES: [&str; 4] = [
+    "gravity sweep",
+    "friction runs",
+    "inertia steps",
+    "verification",
+];
+
+/// Draws indicatif bars from its own thread, so terminal writes never delay the loop.
+struct ProgressUi {
+    state: Arc<ProgressState>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl ProgressUi {
+    fn spawn() -> Self {
+        let state = Arc::new(ProgressState::default());
+        let s = state.clone();
+        let thread = std::thread::spawn(move || {
+            let style = ProgressStyle::with_template(
+                "{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise}",
+            )
+            .expect("valid template")
+            .progress_chars("=> ");
+            let mut shown = 0usize;
+            let mut bar: Option<ProgressBar> = None;
+            loop {
+                let stage = s.stage.load(Ordering::Acquire);
+                if stage != shown {
+                    if let Some(b) = bar.take() {
+                        b.finish();
+                    }
+                    shown = stage;
+                    let b = ProgressBar::new(1000).with_style(style.clone());
+                    b.set_prefix(STAGES[stage - 1]);
+                    bar = Some(b);
+                }
+                if let Some(b) = &bar {
+                    let f = f64::from_bits(s.fraction.load(Ordering::Acquire));
+                    b.set_position((1000.0 * f.clamp(0.0, 1.0)) as u64);
+                }
+                if s.done.load(Ordering::Acquire) {
+                    if let Some(b) = bar.take() {
+                        b.finish();
+                    }
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        });
+        Self {
+            state,
+            thread: Some(thread),
+        }
+    }
+
+    fn finish(mut self) {
+        self.state.done.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
 type Outcome = Result<(CalibrationFile, String), CalibError>;
 
 fn calibrate(
-    sim: &mut SimCalibAxis,
+    axis: &mut dyn CalibAxis,
     ax: &AxisSettings,
-    out: &Path,
-    (do_f, do_g, do_i): (bool, bool, bool),
-    (gplan, fplan): (&GravityPlan, &FrictionPlan),
-    plot: bool,
+    opts: &Options,
+    plans: &Plans,
+    method: &str,
+    progress: &ProgressState,
 ) -> Outcome {
+    let (do_f, do_g, do_i) = opts.what;
+    let out = opts.out.as_path();
+    let (gplan, fplan) = (&plans.gravity, &plans.friction);
+    let mut fplan = fplan.clone();
+    fplan.fit = FrictionFitOptions {
+        fit_bias: false,
+        stribeck_velocity_rad_s: opts.stribeck_velocity_rad_s,
+    };
+    let fplan = &fplan;
+    let plot = opts.plot;
     let limits = SoftLimits::from_axis(ax);
     let mut file = CalibrationFile {
         date: today_utc(),
         axis: ax.name.clone(),
-        method: "simulation (lockstep, [axis.sim]): up/down sweep, constant-speed runs, \
-                 torque steps"
-            .into(),
+        method: format!(
+            "{method}: gravity by up/down sweep, friction by constant-speed runs fitted \
+             jointly with gravity, inertia by torque steps, verified in free motion"
+        ),
         units: DOB_UNITS.into(),
         raw_data_csv: Vec::new(),
         friction: None,
@@ -182,23 +487,27 @@ fn calibrate(
         "{:<28} {:>14} {:>12} {:>12}\n",
         "parameter", "value", "std error", "residual"
     );
-    let run = |label: &'static str| {
-        let mut p = progress(label);
+    let run = |stage: usize| {
         move |g: &mut dyn FnMut(&mut Guard<'_>) -> Result<(), CalibError>| {
+            progress.fraction.store(0f64.to_bits(), Ordering::Release);
+            progress.stage.store(stage + 1, Ordering::Release);
+            let mut p = |f: f64| progress.fraction.store(f.to_bits(), Ordering::Release);
             let mut guard = Guard {
                 limits,
                 abort: Some(&ABORT),
                 progress: Some(&mut p),
             };
             let r = g(&mut guard);
-            eprintln!();
+            if r.is_ok() {
+                progress.fraction.store(1f64.to_bits(), Ordering::Release);
+            }
             r
         }
     };
-    let sim: &mut dyn CalibAxis = sim;
+    let sim = axis;
     if do_g {
         let mut res: Option<GravityResult> = None;
-        run("gravity sweep")(&mut |g| {
+        run(0)(&mut |g| {
             res = Some(run_gravity(sim, gplan, g)?);
             Ok(())
         })?;
@@ -245,7 +554,7 @@ fn calibrate(
     }
     if do_f {
         let mut res: Option<FrictionResult> = None;
-        run("friction runs")(&mut |g| {
+        run(1)(&mut |g| {
             res = Some(run_friction(sim, fplan, g)?);
             Ok(())
         })?;
@@ -296,7 +605,7 @@ fn calibrate(
         let iplan = InertiaPlan::default_for(&limits, &ax.nominal, gravity.as_ref());
         let f = friction.unwrap_or(FrictionParams::NONE);
         let mut res: Option<InertiaResult> = None;
-        run("inertia steps")(&mut |g| {
+        run(2)(&mut |g| {
             res = Some(run_inertia(sim, &iplan, &f, gravity.as_ref(), g)?);
             Ok(())
         })?;
@@ -336,7 +645,7 @@ fn calibrate(
         let mut vplan = VerifyPlan::default_at(limits_mid, ax.rated_torque_motor_nm());
         vplan.start_rad = limits_mid - 0.5 * vplan.travel_rad();
         let mut res: Option<VerifyResult> = None;
-        run("verification")(&mut |g| {
+        run(3)(&mut |g| {
             res = Some(verify(sim, model, &vplan, g)?);
             Ok(())
         })?;
@@ -347,6 +656,13 @@ fn calibrate(
             if v.passed { "PASS" } else { "FAIL" }
         );
         file.verify = Some(VerifySection::from_result(&v));
+        if !v.passed {
+            return Err(CalibError::ResidualTooHigh {
+                what: "verification (free-motion RTOB RMS)",
+                rms_nm: v.rms_nm,
+                limit_nm: v.limit_nm,
+            });
+        }
     }
     Ok((file, table))
 }
