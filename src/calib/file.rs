@@ -31,6 +31,14 @@ pub struct CalibrationFile {
 pub struct FrictionSection {
     pub coulomb_nm: f64,
     pub coulomb_std_nm: f64,
+    /// Breakaway friction F_s (equals F_c without a Stribeck fit), N*m.
+    #[serde(default)]
+    pub static_nm: f64,
+    #[serde(default)]
+    pub static_std_nm: f64,
+    /// The fixed Stribeck velocity of the fit, rad/s; 0: no Stribeck term.
+    #[serde(default)]
+    pub stribeck_velocity_rad_s: f64,
     pub viscous_nm_s_per_rad: f64,
     pub viscous_std_nm_s_per_rad: f64,
     pub residual_rms_nm: f64,
@@ -79,6 +87,9 @@ impl FrictionSection {
         Self {
             coulomb_nm: r.fit.params.coulomb_nm,
             coulomb_std_nm: r.fit.coulomb_std_nm,
+            static_nm: r.fit.params.static_nm,
+            static_std_nm: r.fit.static_std_nm,
+            stribeck_velocity_rad_s: r.fit.params.stribeck_velocity_rad_s,
             viscous_nm_s_per_rad: r.fit.params.viscous_nm_s_per_rad,
             viscous_std_nm_s_per_rad: r.fit.viscous_std_nm_s_per_rad,
             residual_rms_nm: r.fit.residual_rms_nm,
@@ -196,6 +207,9 @@ mod tests {
             friction: Some(FrictionSection {
                 coulomb_nm: 0.0084,
                 coulomb_std_nm: 1e-5,
+                static_nm: 0.0084,
+                static_std_nm: 1e-5,
+                stribeck_velocity_rad_s: 0.0,
                 viscous_nm_s_per_rad: 2.1e-5,
                 viscous_std_nm_s_per_rad: 1e-7,
                 residual_rms_nm: 2e-4,

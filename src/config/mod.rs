@@ -14,6 +14,7 @@
 
 mod axis;
 mod bus_load;
+mod calibration;
 mod check;
 mod convert;
 mod daemon;
@@ -81,13 +82,22 @@ impl Config {
         })
     }
 
-    /// Read, parse and validate a file; errors name the file.
+    /// Read, parse and validate a file, then load the axes' calibration files (relative
+    /// to its directory); errors name the file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| {
             ConfigError::new("", format!("cannot read the configuration: {e}")).in_file(path)
         })?;
-        Self::from_toml_str(&text).map_err(|e| e.in_file(path))
+        let mut cfg = Self::from_toml_str(&text).map_err(|e| e.in_file(path))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        calibration::apply_calibrations(&mut cfg, base).map_err(|mut e| {
+            e.line = parse::parse(&text)
+                .ok()
+                .and_then(|(_, index)| index.line_of(&e.path));
+            e.in_file(path)
+        })?;
+        Ok(cfg)
     }
 
     /// Load `explicit` if given, else the first file that exists of

@@ -18,8 +18,11 @@ pub struct IdentifiedModel {
     pub friction: Option<FrictionParams>,
     /// None: the RTOB leaves gravity in (and reads the gravity torque).
     pub gravity: Option<GravityModel>,
-    /// Calibration to load over these values (read by the calibration code, not here).
+    /// Calibration to load over these values ([`Config::load`](super::Config::load) reads
+    /// it; relative to the configuration file's directory).
     pub calibration_file: Option<PathBuf>,
+    /// The calibration that was loaded over the configured values, if any.
+    pub calibration: Option<super::calibration::LoadedCalibration>,
 }
 
 pub fn inertia(path: &str, v: Option<f64>) -> Result<f64> {
@@ -52,6 +55,7 @@ pub fn identified(
             friction: None,
             gravity: None,
             calibration_file: None,
+            calibration: None,
         });
     };
     let k = |key: &str| join(path, key);
@@ -104,5 +108,6 @@ pub fn identified(
             .transpose()?,
         gravity,
         calibration_file,
+        calibration: None,
     })
 }

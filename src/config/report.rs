@@ -74,6 +74,34 @@ pub fn report(c: &Config) -> String {
             a.nominal.torque_constant_nm_per_a,
             o.discretization
         );
+        let id = &a.identified;
+        let _ = writeln!(
+            out,
+            "  RTOB model: J {:.4e} kg*m^2, K_t {} N*m/A, friction {}, gravity {}",
+            id.inertia_kg_m2,
+            num(id.torque_constant_nm_per_a),
+            id.friction.map_or("none".into(), |f| format!(
+                "F_c {:.4e} N*m, F_s {:.4e} N*m, w_s {} rad/s, B_v {:.4e} N*m*s/rad",
+                f.coulomb_nm,
+                f.static_nm,
+                num(f.stribeck_velocity_rad_s),
+                f.viscous_nm_s_per_rad
+            )),
+            id.gravity.map_or("none".into(), |g| format!(
+                "K {:.4e} N*m (motor), offset {} rad",
+                g.amplitude_motor_nm,
+                num(g.offset_rad)
+            ))
+        );
+        if let Some(c) = &id.calibration {
+            let _ = writeln!(
+                out,
+                "  calibration: {} ({}; {})",
+                c.path.display(),
+                c.date,
+                c.parts.join(", ")
+            );
+        }
         for (label, g) in [
             ("velocity", o.velocity_cutoff_rad_s),
             ("dob", o.dob_cutoff_rad_s),

@@ -42,6 +42,11 @@ pub fn run(opts: RunOptions) -> anyhow::Result<()> {
     for w in &cfg.warnings {
         warn!("config: {w}");
     }
+    for a in &cfg.axes {
+        if let Some(c) = &a.identified.calibration {
+            info!(axis = %a.name, file = %c.path.display(), date = %c.date, parts = %c.parts.join(","), "calibration loaded");
+        }
+    }
     let parts = cycle_parts(&cfg)?;
     match cfg.bus.kind {
         BusKind::Sim => {
