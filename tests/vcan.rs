@@ -300,6 +300,38 @@ mod daemon_over_vcan {
     use std::sync::mpsc;
     use std::time::Instant;
 
+    /// The shipped simulation config, but on vcan0 against vcan-sim, with VM-tolerant
+    /// limits and per-test socket and service names; `identified_extra` is appended to
+    /// the master's `[axis.identified]`. Returns (directory, config path, socket).
+    fn daemon_config(
+        tag: &str,
+        identified_extra: &str,
+    ) -> (std::path::PathBuf, std::path::PathBuf, String) {
+        let dir = std::env::temp_dir().join(format!("rtobd-vcan-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let socket = dir.join("control.sock").display().to_string();
+        let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml"))
+            .unwrap();
+        let p = format!("rtobd-vcan-{tag}-{}", std::process::id());
+        let gravity = "gravity = { amplitude-motor-nm = 0.024516625, offset-rad = 0.0 }\n";
+        let cfg = base
+            .replace(
+                "command-socket = \"/tmp/rtobd-sim/control.sock\"",
+                &format!("command-socket = \"{socket}\""),
+            )
+            .replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"")
+            .replace("kind = \"sim\"", "kind = \"socketcan\"\ninterface = \"vcan0\"")
+            .replace("sim-mode = \"realtime\"\n", "")
+            .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
+            + &format!(
+                "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
+                 [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n"
+            );
+        let path = dir.join("vcan.toml");
+        std::fs::write(&path, cfg).unwrap();
+        (dir, path, socket)
+    }
+
     struct Rtobd {
         child: Child,
         socket: String,
@@ -309,25 +341,7 @@ mod daemon_over_vcan {
 
     impl Rtobd {
         fn start(tag: &str) -> Self {
-            let dir = std::env::temp_dir().join(format!("rtobd-vcan-{tag}-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            let socket = dir.join("control.sock").display().to_string();
-            let base =
-                std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml"))
-                    .unwrap();
-            let p = format!("rtobd-vcan-{tag}-{}", std::process::id());
-            // The shipped simulation, but on vcan0 against vcan-sim; VM-tolerant limits.
-            let cfg = base
-                .replace("command-socket = \"/tmp/rtobd-sim/control.sock\"", &format!("command-socket = \"{socket}\""))
-                .replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"")
-                .replace("kind = \"sim\"", "kind = \"socketcan\"\ninterface = \"vcan0\"")
-                .replace("sim-mode = \"realtime\"\n", "")
-                + &format!(
-                    "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
-                     [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n"
-                );
-            let path = dir.join("vcan.toml");
-            std::fs::write(&path, cfg).unwrap();
+            let (_, path, socket) = daemon_config(tag, "");
             let rtobd = std::env::var("RTOBD_BIN")
                 .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
             let mut child = Process::new(rtobd)
@@ -519,5 +533,104 @@ mod daemon_over_vcan {
             .unwrap();
             assert_eq!(code, 0, "node {node}: torque actual after the watchdog");
         }
+    }
+
+    /// `rtobd calibrate all` against vcan-sim's simulated joint (paper motor, +10 % J,
+    /// -5 % K_t, quantised encoder) over vcan0, then `check-config` loads the result.
+    /// Truth is vcan-sim's joint in the DOB's units (times K_tn/K_t). The bounds are wide
+    /// (10 %, gravity 5 %) because a software-emulated VM misses deadlines by
+    /// milliseconds, which the lockstep test (tests/calibrate_cycle.rs, 1-3 %) does not
+    /// see; this checks that the same workflow runs end to end over a real socket.
+    #[test]
+    fn calibrate_all_over_vcan_and_the_daemon_loads_the_result() {
+        use rtobd::calib::file::CalibrationFile;
+        let _sim = vm_tolerant_sim();
+        let (dir, path, _) = daemon_config("calib", "calibration-file = \"cal/master.toml\"\n");
+        let rtobd =
+            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
+        let t0 = Instant::now();
+        let out = Process::new(&rtobd)
+            .args(["calibrate", "all", "--axis", "master", "--yes", "--config"])
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.join("cal"))
+            .args(["--sweep-speed-rad-s", "24"])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        eprintln!("calibrate took {:?}\n{stdout}\n{stderr}", t0.elapsed());
+        assert!(
+            out.status.success(),
+            "calibrate failed:\n{stdout}\n{stderr}"
+        );
+        assert!(
+            stdout.contains("verification") && stdout.contains("PASS"),
+            "{stdout}"
+        );
+        let file = CalibrationFile::from_toml_str(
+            &std::fs::read_to_string(dir.join("cal/master.toml")).unwrap(),
+        )
+        .unwrap();
+        let j = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
+        let scale = 0.24 / j.motor.torque_constant_nm_per_a;
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        let f = file.friction.as_ref().unwrap();
+        let g = file.gravity.as_ref().unwrap();
+        let i = file.inertia.as_ref().unwrap();
+        for (what, got, want, tol) in [
+            ("Coulomb", f.coulomb_nm, j.friction.coulomb_nm * scale, 0.1),
+            (
+                "viscous",
+                f.viscous_nm_s_per_rad,
+                j.friction.viscous_nm_s_per_rad * scale,
+                0.1,
+            ),
+            (
+                "gravity",
+                g.amplitude_motor_nm,
+                j.gravity_model().amplitude_motor_nm * scale,
+                0.05,
+            ),
+            (
+                "inertia",
+                i.inertia_kg_m2,
+                j.effective_inertia_kg_m2() * scale,
+                0.1,
+            ),
+        ] {
+            assert!(rel(got, want) < tol, "{what}: {got} vs {want}");
+        }
+        assert!(file.verify.as_ref().unwrap().passed);
+        for name in [
+            "master-gravity.csv",
+            "master-friction.csv",
+            "master-inertia.csv",
+        ] {
+            assert!(dir.join("cal").join(name).is_file(), "{name}");
+        }
+        // The drives were left disabled.
+        let mut b = bus();
+        for node in [1, 2] {
+            let sw = statusword(&mut b, node);
+            assert_eq!(
+                PowerState::from_statusword(sw).ok(),
+                Some(PowerState::SwitchOnDisabled),
+                "node {node}: {sw:#06x}"
+            );
+        }
+        // The configuration now carries the calibrated model.
+        let check = Process::new(&rtobd)
+            .arg("check-config")
+            .arg(&path)
+            .output()
+            .unwrap();
+        let report = String::from_utf8_lossy(&check.stdout);
+        assert!(check.status.success(), "{report}");
+        assert!(
+            report.contains("calibration: ") && report.contains("friction, gravity, inertia"),
+            "{report}"
+        );
+        std::fs::remove_dir_all(dir).unwrap();
     }
 }

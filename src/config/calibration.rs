@@ -59,8 +59,8 @@ pub fn apply_calibrations(cfg: &mut Config, base_dir: &Path) -> Result<(), Confi
                 ),
             )
         })?;
-        let loaded = apply(&mut cfg.axes[i], &cal, &path)
-            .map_err(|m| ConfigError::new(key.clone(), m))?;
+        let loaded =
+            apply(&mut cfg.axes[i], &cal, &path).map_err(|m| ConfigError::new(key.clone(), m))?;
         cfg.axes[i].identified.calibration = Some(loaded);
     }
     Ok(())
@@ -264,7 +264,10 @@ mod tests {
         let (dir, r) = setup("missing", None);
         let cfg = r.unwrap();
         let id = &cfg.axes[0].identified;
-        assert_eq!((id.torque_constant_nm_per_a, id.inertia_kg_m2), (0.2, 2.5e-5));
+        assert_eq!(
+            (id.torque_constant_nm_per_a, id.inertia_kg_m2),
+            (0.2, 2.5e-5)
+        );
         assert!(id.calibration.is_none());
         assert_eq!(cfg.warnings.len(), 1);
         assert!(
@@ -290,7 +293,11 @@ mod tests {
     #[test]
     fn another_axis_file_is_refused() {
         let text = file("slave").to_toml_string().unwrap();
-        refused("axis", &text, &["calibrates axis \"slave\", not \"master\""]);
+        refused(
+            "axis",
+            &text,
+            &["calibrates axis \"slave\", not \"master\""],
+        );
     }
 
     #[test]

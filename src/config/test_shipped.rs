@@ -101,7 +101,19 @@ fn hardware_example_uses_every_key() {
 #[test]
 fn hardware_example_loads_cleanly() {
     let c = Config::load(shipped("rtobd.toml")).unwrap_or_else(|e| panic!("{e}"));
-    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+    // The only warnings: calibration files a fresh install does not have yet.
+    let (calib, other): (Vec<&String>, Vec<&String>) = c
+        .warnings
+        .iter()
+        .partition(|w| w.contains(".identified.calibration-file: "));
+    assert!(other.is_empty(), "{other:?}");
+    let absent = c
+        .axes
+        .iter()
+        .filter_map(|a| a.identified.calibration_file.as_ref())
+        .filter(|p| !p.exists())
+        .count();
+    assert_eq!((calib.len(), absent), (2, 2), "{calib:?}");
     assert_eq!(
         (c.bus.kind, c.bus.interface.as_str(), c.bus.bitrate_bps),
         (BusKind::Socketcan, "can0", 1_000_000)

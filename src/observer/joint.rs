@@ -166,6 +166,9 @@ impl JointEstimator {
     /// skipped some). Real-time safe.
     pub fn note_elapsed_periods(&mut self, periods: u32) {
         self.velocity.note_elapsed_periods(periods);
+        self.dob.note_elapsed_periods(periods);
+        self.dob_residual.note_elapsed_periods(periods);
+        self.rtob.note_elapsed_periods(periods);
     }
 
     /// Feed sample k: the measured motor angle, the current command that was held over

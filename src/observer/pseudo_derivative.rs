@@ -23,6 +23,12 @@ pub struct PseudoDerivativeObserver {
     u_prev: f64,
     omega_prev: f64,
     primed: bool,
+    cutoff_rad_s: f64,
+    inertia_kg_m2: f64,
+    period_s: f64,
+    method: Discretization,
+    /// Sampling periods the next update spans (more than 1 after skipped samples).
+    next_periods: u32,
 }
 
 impl PseudoDerivativeObserver {
@@ -41,7 +47,20 @@ impl PseudoDerivativeObserver {
             u_prev: 0.0,
             omega_prev: 0.0,
             primed: false,
+            cutoff_rad_s,
+            inertia_kg_m2,
+            period_s,
+            method,
+            next_periods: 1,
         }
+    }
+
+    /// The next sample comes `periods` sampling periods after the last (an overrun or
+    /// missing feedback skipped some): that one update uses the filter discretised over
+    /// the whole interval, so with [`Discretization::ZeroOrderHold`] a gap changes nothing
+    /// for piecewise-constant torque and constant acceleration. Real-time safe.
+    pub fn note_elapsed_periods(&mut self, periods: u32) {
+        self.next_periods = periods.max(1);
     }
 
     /// Feed the known torque `u_nm` and velocity `omega_rad_s` of sample k; returns the
@@ -55,14 +74,25 @@ impl PseudoDerivativeObserver {
             self.omega_prev = omega_rad_s;
             return 0.0;
         }
-        let c = self.coeffs;
-        self.z = c.pole * self.z
+        let n = std::mem::replace(&mut self.next_periods, 1);
+        let (c, gain_j) = if n > 1 {
+            let span_s = f64::from(n) * self.period_s;
+            let c = FirstOrderCoeffs::low_pass(self.cutoff_rad_s, span_s, self.method);
+            (c, c.equivalent_bandwidth_rad_s(span_s) * self.inertia_kg_m2)
+        } else {
+            (self.coeffs, self.gain_j)
+        };
+        // z is defined with the one-period gain; re-express it with this update's gain.
+        let tau_prev = self.z - self.gain_j * self.omega_prev;
+        let z = c.pole * (tau_prev + gain_j * self.omega_prev)
             + c.b0 * u_nm
             + c.b1 * self.u_prev
-            + (1.0 - c.pole) * self.gain_j * self.omega_prev;
+            + (1.0 - c.pole) * gain_j * self.omega_prev;
+        let tau = z - gain_j * omega_rad_s;
+        self.z = tau + self.gain_j * omega_rad_s;
         self.u_prev = u_nm;
         self.omega_prev = omega_rad_s;
-        self.z - self.gain_j * omega_rad_s
+        tau
     }
 
     /// Current estimate, N*m.
@@ -132,5 +162,43 @@ mod tests {
             }
             assert!((est - d).abs() < 1e-12, "{m:?}: {est}");
         }
+    }
+
+    #[test]
+    fn skipped_samples_change_nothing_under_zoh() {
+        // Constant torque and acceleration: sampled every period, or with gaps of 3 and
+        // 7 periods, the estimate at the common instants is the same d*(1 - pole^k).
+        let (t, j, d, u) = (1e-3, 2e-5, 0.02, 0.05);
+        let alpha = (u - d) / j;
+        let m = Discretization::ZeroOrderHold;
+        let mut every = PseudoDerivativeObserver::new(188.5, j, t, m);
+        let full: Vec<f64> = (0..300)
+            .map(|k| every.update(u, alpha * k as f64 * t))
+            .collect();
+        let mut gaps = PseudoDerivativeObserver::new(188.5, j, t, m);
+        let mut k = 0usize;
+        let mut checked = 0;
+        while k < 300 {
+            let est = gaps.update(u, alpha * k as f64 * t);
+            assert!((est - full[k]).abs() < 1e-12, "k={k}: {est} vs {}", full[k]);
+            checked += 1;
+            let step = if k == 50 {
+                3
+            } else if k == 120 {
+                7
+            } else {
+                1
+            };
+            gaps.note_elapsed_periods(step);
+            k += step as usize;
+        }
+        assert_eq!(checked, 300 - 2 - 6);
+        // Without the correction the gap reads as a 3x acceleration.
+        let mut naive = PseudoDerivativeObserver::new(188.5, j, t, m);
+        let mut last = 0.0;
+        for k in (0..=50).chain([53]) {
+            last = naive.update(u, alpha * k as f64 * t);
+        }
+        assert!((last - full[53]).abs() > 1e-3, "{last} vs {}", full[53]);
     }
 }

@@ -88,6 +88,10 @@ struct AxisState {
     held_current_a: f64,
     held_feedforward_nm: f64,
     last_theta_rad: f64,
+    /// The estimate of the last fresh sample (reused while feedback is missing).
+    last_estimate: JointEstimate,
+    /// Loop periods since the last fresh sample.
+    periods_since_sample: u32,
     /// Identification command, and the ramped velocity reference, rad/s.
     identify: Option<IdentifyCommand>,
     identify_ref_rad_s: f64,
@@ -106,6 +110,8 @@ pub struct Controller {
     blend_cycles: u32,
     stop_elapsed: u32,
     period_s: f64,
+    /// Loop periods the coming step spans (more than 1 after an overrun).
+    step_periods: u32,
 }
 
 impl Controller {
@@ -126,6 +132,8 @@ impl Controller {
                     held_current_a: 0.0,
                     held_feedforward_nm: 0.0,
                     last_theta_rad: 0.0,
+                    last_estimate: JointEstimate::default(),
+                    periods_since_sample: 0,
                     identify: None,
                     identify_ref_rad_s: 0.0,
                 })
@@ -139,6 +147,7 @@ impl Controller {
             blend_cycles,
             stop_elapsed: 0,
             period_s,
+            step_periods: 1,
         }
     }
 
@@ -227,22 +236,31 @@ impl Controller {
     /// The next step comes `periods` loop periods after the last (an overrun skipped
     /// `periods - 1`): the estimators divide by the time that really passed. Real-time safe.
     pub fn note_elapsed_periods(&mut self, periods: u32) {
-        for a in &mut self.axes {
-            a.estimator.note_elapsed_periods(periods);
-        }
+        self.step_periods = periods.max(1);
     }
 
-    /// One cycle. `theta_rad[i]` is axis i's measured angle (`None`: no fresh feedback,
-    /// the last angle is reused). Writes one output per axis. Real-time safe.
+    /// One cycle. `theta_rad[i]` is axis i's measured angle; `None` (no fresh feedback)
+    /// leaves its estimators untouched and reuses the last estimate, and the next fresh
+    /// sample is treated as spanning all the periods since the last one — a repeated old
+    /// angle would read as a stop and the next one as a burst of speed. Writes one output
+    /// per axis. Real-time safe.
     pub fn step(&mut self, theta_rad: &[Option<f64>], out: &mut [AxisOutput]) {
         let n = self.axes.len().min(theta_rad.len()).min(out.len());
+        let periods = std::mem::replace(&mut self.step_periods, 1);
         for i in 0..n {
             let a = &mut self.axes[i];
-            let theta = theta_rad[i].unwrap_or(a.last_theta_rad);
-            a.last_theta_rad = theta;
-            out[i].estimate = a
-                .estimator
-                .update(theta, a.held_current_a, a.held_feedforward_nm);
+            a.periods_since_sample = a.periods_since_sample.saturating_add(periods);
+            if let Some(theta) = theta_rad[i] {
+                if a.periods_since_sample > 1 {
+                    a.estimator.note_elapsed_periods(a.periods_since_sample);
+                }
+                a.periods_since_sample = 0;
+                a.last_theta_rad = theta;
+                a.last_estimate =
+                    a.estimator
+                        .update(theta, a.held_current_a, a.held_feedforward_nm);
+            }
+            out[i].estimate = a.last_estimate;
         }
         let mut accel = [None::<f64>; 32];
         if self.mode == Mode::Bilateral {
@@ -365,6 +383,36 @@ mod tests {
             rtob_cutoff_rad_s: 188.5,
             discretization: crate::filter::Discretization::ZeroOrderHold,
         }
+    }
+
+    #[test]
+    fn missing_feedback_does_not_read_as_a_stop_and_a_burst() {
+        // Idle (zero torque), angle ramps at 40 rad/s; samples 100..104 are missing.
+        let spec = exact_axis_spec(&joint(), observer());
+        let stop = StopSpec {
+            damping_nm_s_per_rad: 0.0,
+            stop_cycles: 1,
+        };
+        let mut ctl = Controller::new(&[spec], &[], stop, 1);
+        let mut out = [AxisOutput::default()];
+        let w = 40.0;
+        let mut omega = Vec::new();
+        for k in 0..200 {
+            let fresh = !(100..105).contains(&k);
+            let theta = fresh.then_some(w * k as f64 * 1e-3);
+            ctl.step(&[theta], &mut out);
+            omega.push(out[0].estimate.omega_rad_s);
+        }
+        // While missing, the last estimate is held; afterwards the speed is the true one
+        // (a repeated angle would have read 0 rad/s, the next sample 6x the speed).
+        for (k, o) in omega.iter().enumerate().skip(50) {
+            assert!((o - w).abs() < 1e-6 * w, "k={k}: {o} rad/s");
+        }
+        assert!(
+            out[0].estimate.dob_nm.abs() < 1e-9,
+            "{}",
+            out[0].estimate.dob_nm
+        );
     }
 
     /// Plants for two axes driven by the controller's current commands.

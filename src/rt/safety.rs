@@ -76,6 +76,8 @@ pub struct AxisObservation {
 pub struct AxisSupervisor {
     pub limits: AxisLimits,
     missing: u32,
+    /// Loop periods since the last fresh sample (the allowed jump grows with them).
+    periods_since_fresh: u32,
     last_position_rad: Option<f64>,
     /// Conditions present this cycle (not latched).
     present: u32,
@@ -86,20 +88,24 @@ impl AxisSupervisor {
         Self {
             limits,
             missing: 0,
+            periods_since_fresh: 0,
             last_position_rad: None,
             present: 0,
         }
     }
 
     /// Check one cycle; returns the conditions present now. `periods` is the number of
-    /// loop periods since the last check (more than 1 after an overrun), so the allowed
-    /// position change grows with the time that passed. Real-time safe.
+    /// loop periods since the last check (more than 1 after an overrun); the allowed
+    /// position change grows with the periods since the last fresh sample, so a few
+    /// missing replies do not read as a jump. Real-time safe.
     pub fn check(&mut self, o: &AxisObservation, periods: u32) -> u32 {
         let l = &self.limits;
-        let max_jump = l.max_position_jump_rad * f64::from(periods.max(1));
+        self.periods_since_fresh = self.periods_since_fresh.saturating_add(periods.max(1));
+        let max_jump = l.max_position_jump_rad * f64::from(self.periods_since_fresh);
         let mut f = 0;
         if o.fresh {
             self.missing = 0;
+            self.periods_since_fresh = 0;
             if !(o.position_rad.is_finite() && o.velocity_rad_s.is_finite()) {
                 f |= fault::NON_FINITE;
             } else {
@@ -321,6 +327,21 @@ mod tests {
         // One fresh sample resets the count.
         assert_eq!(s.check(&ok(0.0), 1), 0);
         assert_eq!(s.check(&missing, 1), 0);
+    }
+
+    #[test]
+    fn allowed_jump_grows_with_the_periods_since_the_last_fresh_sample() {
+        let mut s = AxisSupervisor::new(limits());
+        let missing = AxisObservation {
+            fresh: false,
+            ..ok(0.0)
+        };
+        assert_eq!(s.check(&ok(0.0), 1), 0);
+        assert_eq!(s.check(&missing, 1), 0);
+        // Two periods since the last sample: 2 * 0.5 rad allowed.
+        assert_eq!(s.check(&ok(0.9), 1), 0);
+        assert_eq!(s.check(&missing, 1), 0);
+        assert_eq!(s.check(&ok(2.0), 1), fault::POSITION_JUMP);
     }
 
     #[test]

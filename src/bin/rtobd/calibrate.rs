@@ -181,6 +181,9 @@ fn plans(ax: &AxisSettings, o: &Options) -> Plans {
 pub fn run(args: &[String]) -> anyhow::Result<()> {
     let (opts, config) = parse(args)?;
     let (mut cfg, cfg_path) = Config::lookup(config.as_deref())?;
+    for w in &cfg.warnings {
+        eprintln!("config: {w}");
+    }
     let index = cfg
         .axes
         .iter()
