@@ -59,6 +59,9 @@ pub struct Feedback {
     pub raw_status: u16,
     /// Feedback frames consumed so far (wrapping); lets the caller detect staleness.
     pub updates: u32,
+    /// Frames that carried a new position (wrapping): a cycle whose only fresh frame was,
+    /// say, the velocity PDO must not read its old position as new.
+    pub position_updates: u32,
 }
 
 impl Feedback {
@@ -71,6 +74,7 @@ impl Feedback {
         fault: false,
         raw_status: 0,
         updates: 0,
+        position_updates: 0,
     };
 }
 

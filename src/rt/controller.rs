@@ -92,6 +92,8 @@ struct AxisState {
     last_estimate: JointEstimate,
     /// Loop periods since the last fresh sample.
     periods_since_sample: u32,
+    /// The caller's count of periods between this sample and the last, if it knows it.
+    sample_periods: Option<u32>,
     /// Identification command, and the ramped velocity reference, rad/s.
     identify: Option<IdentifyCommand>,
     identify_ref_rad_s: f64,
@@ -134,6 +136,7 @@ impl Controller {
                     last_theta_rad: 0.0,
                     last_estimate: JointEstimate::default(),
                     periods_since_sample: 0,
+                    sample_periods: None,
                     identify: None,
                     identify_ref_rad_s: 0.0,
                 })
@@ -239,6 +242,15 @@ impl Controller {
         self.step_periods = periods.max(1);
     }
 
+    /// The coming fresh sample of axis `axis` lies `periods` loop periods after its
+    /// previous one (known from the samples' SYNC times; a late reply makes it differ from
+    /// the loop's own count). Real-time safe.
+    pub fn note_sample_periods(&mut self, axis: usize, periods: u32) {
+        if let Some(a) = self.axes.get_mut(axis) {
+            a.sample_periods = Some(periods.max(1));
+        }
+    }
+
     /// One cycle. `theta_rad[i]` is axis i's measured angle; `None` (no fresh feedback)
     /// leaves its estimators untouched and reuses the last estimate, and the next fresh
     /// sample is treated as spanning all the periods since the last one — a repeated old
@@ -251,8 +263,9 @@ impl Controller {
             let a = &mut self.axes[i];
             a.periods_since_sample = a.periods_since_sample.saturating_add(periods);
             if let Some(theta) = theta_rad[i] {
-                if a.periods_since_sample > 1 {
-                    a.estimator.note_elapsed_periods(a.periods_since_sample);
+                let span = a.sample_periods.take().unwrap_or(a.periods_since_sample);
+                if span > 1 {
+                    a.estimator.note_elapsed_periods(span);
                 }
                 a.periods_since_sample = 0;
                 a.last_theta_rad = theta;

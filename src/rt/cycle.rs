@@ -151,6 +151,12 @@ struct AxisLink {
     supervisor: AxisSupervisor,
     expected_feedback: u8,
     got_feedback: u8,
+    /// A frame with a new position arrived this cycle (not just, say, velocity).
+    got_position: bool,
+    /// The SYNC (exchange start) the newest position belongs to, and the one of the
+    /// sample before it, ns: their distance is the time the estimators divide by.
+    sample_sync_ns: u64,
+    last_sample_sync_ns: Option<u64>,
     emcy_seen: bool,
     /// Bus time by which the drive must reach Operation Enabled after an enable request;
     /// until then its (old) fault state and missing feedback are expected, not faults.
@@ -186,6 +192,8 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     bus_off: bool,
     disabled: bool,
     stop_requested: bool,
+    /// Start of the previous exchange (its SYNC), ns.
+    prev_sync_ns: u64,
 }
 
 impl<B: CanBus, T: Telemetry> Cycle<B, T> {
@@ -215,6 +223,9 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                     supervisor: AxisSupervisor::new(limits),
                     expected_feedback,
                     got_feedback: 0,
+                    got_position: false,
+                    sample_sync_ns: 0,
+                    last_sample_sync_ns: None,
                     emcy_seen: false,
                     enable_deadline_ns: None,
                 }
@@ -254,6 +265,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             bus_off: false,
             disabled: true,
             stop_requested: false,
+            prev_sync_ns: now,
         }
     }
 
@@ -494,8 +506,27 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
     }
 
-    /// SYNC and host heartbeat out; feedback in until complete or the receive window ends.
+    /// Late replies first, then SYNC and host heartbeat out; feedback in until complete or
+    /// the receive window ends.
+    ///
+    /// Frames already queued when the cycle starts missed the previous window: they are
+    /// the previous SYNC's samples and are consumed as such (a noisy host delivers many),
+    /// so a late position is neither lost nor taken for a sample of this SYNC.
     fn exchange(&mut self, start_ns: u64) {
+        for a in &mut self.axes {
+            a.got_feedback = 0;
+            a.got_position = false;
+        }
+        let prev_sync = self.prev_sync_ns;
+        for _ in 0..4 * self.axes.len() + 8 {
+            match self.bus.receive(0) {
+                Ok(Some(ev)) => self.consume_event(ev, prev_sync),
+                _ => break,
+            }
+        }
+        for a in &mut self.axes {
+            a.got_feedback = 0;
+        }
         self.frames.clear();
         if self.axes.iter().any(|a| a.heartbeat.is_some()) {
             self.frames.push(encode_sync());
@@ -516,11 +547,8 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 self.stats.send_failures += 1;
             }
         }
-        for a in &mut self.axes {
-            a.got_feedback = 0;
-        }
+        self.prev_sync_ns = start_ns;
         let deadline = start_ns + self.config.receive_window_ns;
-        let now_us = |ns: u64| ns / 1000;
         loop {
             if self
                 .axes
@@ -529,46 +557,55 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             {
                 break;
             }
-            let ev = match self.bus.receive(deadline) {
-                Ok(Some(ev)) => ev,
+            match self.bus.receive(deadline) {
+                Ok(Some(ev)) => self.consume_event(ev, start_ns),
                 Ok(None) => break,
                 Err(_) => {
                     self.stats.send_failures += 1;
                     break;
                 }
-            };
-            match ev {
-                BusEvent::Frame(rx) => {
-                    for a in &mut self.axes {
-                        if let Some(hb) = &mut a.heartbeat {
-                            if hb.observe(now_us(rx.timestamp_ns), &rx.frame).is_ok() {
-                                break;
-                            }
-                        }
-                        if a.drive.owns(&rx.frame) {
-                            match a.drive.consume(&rx.frame) {
-                                Ok(Consumed::Feedback) => {
-                                    a.got_feedback = a.got_feedback.saturating_add(1)
-                                }
-                                Ok(Consumed::Emergency(e)) => a.emcy_seen |= e.error_code != 0,
-                                _ => {}
-                            }
+            }
+        }
+    }
+
+    /// One received event; a position in it is the sample of the SYNC at `sync_ns`.
+    fn consume_event(&mut self, ev: BusEvent, sync_ns: u64) {
+        match ev {
+            BusEvent::Frame(rx) => {
+                for a in &mut self.axes {
+                    if let Some(hb) = &mut a.heartbeat {
+                        if hb.observe(rx.timestamp_ns / 1000, &rx.frame).is_ok() {
                             break;
                         }
                     }
+                    if a.drive.owns(&rx.frame) {
+                        let before = a.drive.feedback().position_updates;
+                        match a.drive.consume(&rx.frame) {
+                            Ok(Consumed::Feedback) => {
+                                a.got_feedback = a.got_feedback.saturating_add(1);
+                                if a.drive.feedback().position_updates != before {
+                                    a.got_position = true;
+                                    a.sample_sync_ns = sync_ns;
+                                }
+                            }
+                            Ok(Consumed::Emergency(e)) => a.emcy_seen |= e.error_code != 0,
+                            _ => {}
+                        }
+                        break;
+                    }
                 }
-                BusEvent::Error(e) => {
-                    if e.bus_off {
-                        self.bus_off = true;
-                    } else {
-                        self.emit(Event::BusError {
-                            classes: e.classes,
-                            cycle: self.stats.cycles,
-                        });
-                    }
-                    if e.restarted {
-                        self.bus_off = false;
-                    }
+            }
+            BusEvent::Error(e) => {
+                if e.bus_off {
+                    self.bus_off = true;
+                } else {
+                    self.emit(Event::BusError {
+                        classes: e.classes,
+                        cycle: self.stats.cycles,
+                    });
+                }
+                if e.restarted {
+                    self.bus_off = false;
                 }
             }
         }
@@ -576,10 +613,21 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
 
     fn compute_and_send(&mut self, now_ns: u64) {
         let since_start = now_ns.saturating_sub(self.started_ns);
-        for (i, a) in self.axes.iter().enumerate() {
-            let fresh = a.got_feedback > 0;
+        let period = self.config.period_ns.max(1);
+        let mut sample_periods = [0u32; 32];
+        for (i, a) in self.axes.iter_mut().enumerate() {
+            let fresh = a.got_position;
             self.theta[i] = fresh.then(|| a.drive.feedback().position_rad);
-            if !fresh {
+            if fresh {
+                // Periods between the SYNCs of this sample and the previous one.
+                let p = a.last_sample_sync_ns.map_or(1, |last| {
+                    ((a.sample_sync_ns.saturating_sub(last) + period / 2) / period)
+                        .clamp(1, u64::from(u32::MAX)) as u32
+                });
+                a.last_sample_sync_ns = Some(a.sample_sync_ns);
+                sample_periods[i.min(31)] = p;
+                self.controller.note_sample_periods(i, p);
+            } else {
                 self.stats.missed_feedback += 1;
             }
         }
@@ -598,12 +646,13 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             let o = &self.outputs[i];
             let e = &o.estimate;
             let obs = AxisObservation {
-                fresh: a.got_feedback > 0 && !self.disabled,
+                fresh: a.got_position && !self.disabled,
                 position_rad: fb.position_rad,
                 velocity_rad_s: e.omega_rad_s,
                 drive_fault: !self.disabled && (fb.fault || a.emcy_seen),
                 heartbeat_lost,
                 command_nm: o.torque_nm,
+                sample_periods: sample_periods[i.min(31)],
                 estimate_finite: e.dob_nm.is_finite()
                     && e.rtob_nm.is_finite()
                     && e.omega_rad_s.is_finite(),

@@ -67,6 +67,9 @@ pub struct AxisObservation {
     pub heartbeat_lost: bool,
     /// The command computed for this axis (checked for NaN/inf), N*m.
     pub command_nm: f64,
+    /// Loop periods between this fresh sample and the previous one, when the caller knows
+    /// them from the samples' SYNC times (0: count the checks since the last fresh one).
+    pub sample_periods: u32,
     /// The estimates (checked for NaN/inf).
     pub estimate_finite: bool,
 }
@@ -101,7 +104,12 @@ impl AxisSupervisor {
     pub fn check(&mut self, o: &AxisObservation, periods: u32) -> u32 {
         let l = &self.limits;
         self.periods_since_fresh = self.periods_since_fresh.saturating_add(periods.max(1));
-        let max_jump = l.max_position_jump_rad * f64::from(self.periods_since_fresh);
+        let span = if o.sample_periods > 0 {
+            o.sample_periods
+        } else {
+            self.periods_since_fresh
+        };
+        let max_jump = l.max_position_jump_rad * f64::from(span);
         let mut f = 0;
         if o.fresh {
             self.missing = 0;
@@ -246,6 +254,7 @@ mod tests {
             drive_fault: false,
             heartbeat_lost: false,
             command_nm: 0.01,
+            sample_periods: 0,
             estimate_finite: true,
         }
     }

@@ -192,6 +192,7 @@ impl DriveProtocol for Cia402CstDrive {
             fb.position_rad = position_rad;
             fb.fault = state.is_fault();
             fb.updates = fb.updates.wrapping_add(1);
+            fb.position_updates = fb.position_updates.wrapping_add(1);
             self.feedback.status = self.status_of(state);
             Ok(Consumed::Feedback)
         } else if id == u32::from(n.cob_id(COB_TPDO2)) {
@@ -275,12 +276,16 @@ mod tests {
         assert!((fb.torque_nm + 0.3).abs() < 1e-12);
         assert_eq!(fb.raw_status, 0x0237);
         assert!(!fb.fault);
-        assert_eq!(fb.updates, 1);
+        assert_eq!((fb.updates, fb.position_updates), (1, 1));
         // velocity -2048 inc/s = -pi rad/s: -2048 = 0xFFFFF800 -> 00 F8 FF FF
         let v = CanFrame::new(0x283, &[0x00, 0xF8, 0xFF, 0xFF]).unwrap();
         assert_eq!(d.consume(&v), Ok(Consumed::Feedback));
         assert!((d.feedback().velocity_rad_s + std::f64::consts::PI).abs() < 1e-12);
-        assert_eq!(d.feedback().updates, 2);
+        // The velocity PDO is feedback, but no new position.
+        assert_eq!(
+            (d.feedback().updates, d.feedback().position_updates),
+            (2, 1)
+        );
     }
 
     #[test]

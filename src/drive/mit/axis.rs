@@ -229,6 +229,7 @@ impl DriveProtocol for MitDrive {
         fb.velocity_rad_s = s.velocity_rad_s;
         fb.torque_nm = s.torque_nm;
         fb.updates = fb.updates.wrapping_add(1);
+        fb.position_updates = fb.position_updates.wrapping_add(1);
         if self.flavor == MitFlavor::Damiao {
             let st = r.id_byte >> 4;
             self.damiao_status = Some(st);
