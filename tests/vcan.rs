@@ -116,6 +116,7 @@ fn bus() -> SocketCanBus {
         interface: IFACE.into(),
         fd: false,
         receive_ids: Vec::new(),
+        kernel_timestamps: false,
     })
     .expect("open vcan0")
 }
@@ -327,20 +328,6 @@ mod daemon_over_vcan {
                 "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
                  [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n"
             );
-        // In a software-emulated VM vcan-sim itself stalls for up to ~16 ms and then
-        // answers several SYNCs at once: its positions are sampled when it runs, not at
-        // the SYNC, so 16 ms of motion can land between two "consecutive" samples. No
-        // host-side estimator can tell that from real motion; there the jump and speed
-        // limits are widened (natively they stay as shipped).
-        let cfg = if std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm") {
-            cfg.replace(
-                "velocity-limit-rad-s = 450.0",
-                "velocity-limit-rad-s = 5000.0",
-            )
-            .replace("[safety]\n", "[safety]\nmax-position-jump-rad = 10.0\n")
-        } else {
-            cfg
-        };
         let path = dir.join("vcan.toml");
         std::fs::write(&path, cfg).unwrap();
         (dir, path, socket)
@@ -551,10 +538,9 @@ mod daemon_over_vcan {
 
     /// `rtobd calibrate all` against vcan-sim's simulated joint (paper motor, +10 % J,
     /// -5 % K_t, quantised encoder) over vcan0, then `check-config` loads the result.
-    /// Truth is vcan-sim's joint in the DOB's units (times K_tn/K_t). The bounds are wide
-    /// (10 %, gravity 5 %) because a software-emulated VM misses deadlines by
-    /// milliseconds, which the lockstep test (tests/calibrate_cycle.rs, 1-3 %) does not
-    /// see; this checks that the same workflow runs end to end over a real socket.
+    /// Truth is vcan-sim's joint in the DOB's units (times K_tn/K_t). The bounds (10 %,
+    /// gravity 5 %) are wider than the lockstep test's (tests/calibrate_cycle.rs, 1-3 %):
+    /// real time over a real socket adds jitter the lockstep run does not have.
     #[test]
     fn calibrate_all_over_vcan_and_the_daemon_loads_the_result() {
         use rtobd::calib::file::CalibrationFile;

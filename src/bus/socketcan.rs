@@ -17,6 +17,30 @@ use socketcan::{
 use std::os::fd::AsRawFd;
 
 const CAN_EFF_FLAG: u32 = 0x8000_0000;
+/// `SIOCGSTAMPNS` (linux/sockios.h): receive time of the last packet read, CLOCK_REALTIME.
+const SIOCGSTAMPNS: libc::c_ulong = 0x8907;
+
+/// The kernel's receive time of the frame just read, on CLOCK_MONOTONIC: its age on
+/// CLOCK_REALTIME subtracted from the monotonic now. None if the kernel has none.
+fn kernel_timestamp_ns(fd: std::os::fd::RawFd) -> Option<u64> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: SIOCGSTAMPNS writes one timespec to the pointer we pass.
+    if unsafe { libc::ioctl(fd, SIOCGSTAMPNS as _, &mut ts) } != 0 {
+        return None;
+    }
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: writes one timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut now) };
+    let ns = |t: &libc::timespec| t.tv_sec as i128 * 1_000_000_000 + t.tv_nsec as i128;
+    let age = (ns(&now) - ns(&ts)).clamp(0, i128::from(u64::MAX)) as u64;
+    Some(monotonic_now_ns().saturating_sub(age))
+}
 const CAN_RTR_FLAG: u32 = 0x4000_0000;
 const CAN_SFF_MASK: u32 = 0x0000_07FF;
 
@@ -30,6 +54,10 @@ pub struct SocketCanConfig {
     pub fd: bool,
     /// Standard ids to receive; empty receives everything.
     pub receive_ids: Vec<u32>,
+    /// Stamp received frames with the kernel's receive time (one `SIOCGSTAMPNS` ioctl
+    /// per frame) instead of the time they are read: a simulated drive that was
+    /// descheduled then samples at the SYNC's arrival, as real drives do.
+    pub kernel_timestamps: bool,
 }
 
 enum Sock {
@@ -53,6 +81,7 @@ pub struct SocketCanBus {
     sock: Sock,
     interface: String,
     stats: SocketCanStats,
+    kernel_timestamps: bool,
 }
 
 /// Why opening failed: which step, and the OS error.
@@ -109,6 +138,7 @@ impl SocketCanBus {
             sock,
             interface: config.interface.clone(),
             stats: SocketCanStats::default(),
+            kernel_timestamps: config.kernel_timestamps,
         };
         bus.with_options(|s| {
             s.set_nonblocking(true).map_err(err("set non-blocking"))?;
@@ -272,7 +302,11 @@ impl CanBus for SocketCanBus {
                     });
                 }
             };
-            let timestamp_ns = monotonic_now_ns();
+            let timestamp_ns = if self.kernel_timestamps {
+                kernel_timestamp_ns(self.fd()).unwrap_or_else(monotonic_now_ns)
+            } else {
+                monotonic_now_ns()
+            };
             let Some((raw_id, len, data)) = read else {
                 self.stats.unsupported_frames += 1;
                 continue;

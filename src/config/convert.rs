@@ -149,6 +149,7 @@ impl Config {
             interface: self.bus.interface.clone(),
             fd: self.bus.fd,
             receive_ids,
+            kernel_timestamps: false,
         })
     }
 }

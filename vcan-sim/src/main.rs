@@ -106,6 +106,7 @@ fn main() -> anyhow::Result<()> {
         interface: cfg.interface.clone(),
         fd: false,
         receive_ids: Vec::new(),
+        kernel_timestamps: true,
     })?;
     // SAFETY: the handler only stores to an atomic.
     unsafe {
