@@ -318,3 +318,135 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
         "keep-alives resume: {after:?}"
     );
 }
+
+/// A copy of config/sim.toml in a fresh directory whose master loads `cal/master.toml`.
+fn calibration_setup(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("rtobd-test-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let socket = dir.join("control.sock").display().to_string();
+    let gravity = "gravity = { amplitude-motor-nm = 0.024516625, offset-rad = 0.0 }\n";
+    let text = config(&socket, tag).replacen(
+        gravity,
+        &format!("{gravity}calibration-file = \"cal/master.toml\"\n"),
+        1,
+    );
+    let cfg = dir.join("sim.toml");
+    std::fs::write(&cfg, text).unwrap();
+    (dir, cfg)
+}
+
+fn calibrate(cfg: &std::path::Path, dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        .args(["calibrate", "all", "--axis", "master", "--config"])
+        .arg(cfg)
+        .arg("--out")
+        .arg(dir.join("cal"))
+        .args(extra)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+/// The whole bench workflow on the built-in simulation: calibrate, file, daemon loads it.
+/// Truth: config/sim.toml's [axis.sim] joint in DOB units (x 0.24/0.228); lockstep, so
+/// the bounds of tests/calibrate_cycle.rs apply (measured errors there are <= 0.6 %).
+#[test]
+fn calibrate_all_in_simulation_writes_what_check_config_then_loads() {
+    let (dir, cfg) = calibration_setup("calib");
+    let out = calibrate(&cfg, &dir, &["--yes"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in [
+        "will move under its own power",
+        "Coulomb F_c, N*m",
+        "inertia J, kg*m^2",
+        "verification (free motion, RTOB)",
+        "PASS",
+    ] {
+        assert!(stdout.contains(needle), "{needle:?} not in\n{stdout}");
+    }
+    let text = std::fs::read_to_string(dir.join("cal/master.toml")).unwrap();
+    let file = rtobd::calib::file::CalibrationFile::from_toml_str(&text).unwrap();
+    let scale = 0.24 / 0.228;
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    let f = file.friction.unwrap();
+    assert!(rel(f.coulomb_nm, 0.008 * scale) < 0.02, "{}", f.coulomb_nm);
+    assert!(
+        rel(f.viscous_nm_s_per_rad, 2e-5 * scale) < 0.03,
+        "{}",
+        f.viscous_nm_s_per_rad
+    );
+    let g = file.gravity.unwrap();
+    assert!(
+        rel(g.amplitude_motor_nm, 0.024516625 * scale) < 0.01,
+        "{}",
+        g.amplitude_motor_nm
+    );
+    let j = file.inertia.unwrap();
+    assert!(
+        rel(j.inertia_kg_m2, 2.5784722222222225e-5 * scale) < 0.02,
+        "{}",
+        j.inertia_kg_m2
+    );
+    assert_eq!(file.axis, "master");
+    assert_eq!(
+        file.raw_data_csv,
+        [
+            "master-gravity.csv",
+            "master-friction.csv",
+            "master-inertia.csv"
+        ]
+    );
+    let header = std::fs::read_to_string(dir.join("cal/master-friction.csv")).unwrap();
+    assert!(header.starts_with("speed_ref_rad_s,omega_rad_s,dob_nm,theta_load_rad\n"));
+    let check = Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        .arg("check-config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{report}");
+    assert!(
+        report.contains(&format!(
+            "calibration: {} ({}; friction, gravity, inertia)",
+            dir.join("cal/master.toml").display(),
+            file.date
+        )),
+        "{report}"
+    );
+    // A second, refused run (not confirmed) leaves the good file as it was.
+    let refused = calibrate(&cfg, &dir, &[]);
+    assert!(!refused.status.success());
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("not confirmed; nothing moved"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("cal/master.toml")).unwrap(),
+        text
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn calibrate_refuses_while_the_daemon_owns_the_bus() {
+    let d = Daemon::start("calbusy");
+    let dir = std::path::Path::new(&d.socket)
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let out = calibrate(&dir.join("sim.toml"), &dir, &["--yes"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("rtobd is running") && stderr.contains("systemctl stop rtobd"),
+        "{stderr}"
+    );
+    assert!(!dir.join("cal/master.toml").exists());
+}
