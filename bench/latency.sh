@@ -15,7 +15,7 @@ trap 'rm -rf "$work"' EXIT
 # cyclictest: one thread, 1 ms interval, histogram in 1 us buckets up to 10 ms.
 cyclictest -m -p 80 -i 1000 -D "${secs}s" -q -h 10000 > "$work/cyclictest.txt" 2>/dev/null || true
 ct=$(awk '
-    /^[0-9]+/ { n += $2; c[$1] = $2; if ($1 > last) last = $1 }
+    /^[0-9]+/ { b = $1 + 0; n += $2; c[b] = $2; if (b > last) last = b }
     /# Max Latencies/ { max = $4 }
     END {
         split("0.5 0.9 0.99", q, " "); s = 0; k = 1

@@ -112,8 +112,14 @@ impl SimBus {
 
     /// Advance every drive to the bus clock and collect what they send.
     fn advance_drives(&mut self) {
-        let now_ns = self.clock_ns();
-        self.now_ns = now_ns;
+        self.advance_drives_to(self.clock_ns());
+    }
+
+    /// Advance every drive to `now_ns` (bus time) and collect what they send.
+    fn advance_drives_to(&mut self, now_ns: u64) {
+        if self.mode == SimBusMode::Lockstep {
+            self.now_ns = now_ns;
+        }
         let now_us = now_ns / 1000;
         for i in 0..self.drives.len() {
             self.scratch.clear();
@@ -185,12 +191,22 @@ impl CanBus for SimBus {
         self.clock_ns()
     }
 
+    /// Real time: the drives are simulated up to the deadline *before* sleeping (their
+    /// commands are all known by then), so the simulation's compute time does not show
+    /// up as the loop's wake-up latency; only a late wake-up is caught up after it.
     fn sleep_until(&mut self, t_ns: u64) {
         match self.mode {
-            SimBusMode::Lockstep => self.now_ns = self.now_ns.max(t_ns),
-            SimBusMode::RealTime => sleep_until_ns(self.origin_ns + t_ns),
+            SimBusMode::Lockstep => self.advance_drives_to(self.now_ns.max(t_ns)),
+            SimBusMode::RealTime => {
+                let now = self.clock_ns();
+                if now < t_ns {
+                    self.advance_drives_to(t_ns);
+                    sleep_until_ns(self.origin_ns + t_ns);
+                } else {
+                    self.advance_drives();
+                }
+            }
         }
-        self.advance_drives();
     }
 
     fn recover(&mut self) -> Result<(), BusSendError> {
