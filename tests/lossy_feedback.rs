@@ -147,7 +147,7 @@ fn identify_motion_is_stable_with_late_feedback_and_late_wakeups() {
     assert_eq!((missed, delayed, late), (0, 0, 0));
     // 30 % of frames late by a cycle, 10 % of wake-ups 1-3 periods late: what the
     // software-emulated VM showed (36 % cycles without feedback, p99 wake-up 2.4 ms).
-    let (mean, flags, missed, delayed, late) = run(0.3, 0.1);
+    let (mean, flags, missed, delayed, late) = run(0.5, 0.1);
     eprintln!("lossy: mean {mean} rad/s, {missed} cycles without feedback, {delayed} frames delayed, {late} late wake-ups");
     assert!(delayed > 1000 && late > 200, "{delayed} {late}");
     assert_eq!(flags, 0, "{}", describe_faults(flags));

@@ -547,13 +547,14 @@ mod daemon_over_vcan {
         if std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm")
             && std::env::var("RTOBD_VCAN_CALIBRATE_IN_VM").is_err()
         {
-            // Measured in the QEMU (no KVM) VM: vcan-sim stalls for up to 16-39 ms and
-            // then answers the queued SYNCs with positions sampled when it runs, so
-            // tens of ms of motion land between two "consecutive" samples. The host
-            // cannot tell that from real motion: the calibration stops on the position
-            // jump / speed limits, or with those widened on its torque guard. Natively
-            // (modprobe vcan) this test runs; RTOBD_VCAN_CALIBRATE_IN_VM=1 forces it.
-            eprintln!("SKIPPED in the VM: vcan-sim's sample times are not SYNC times there");
+            // Measured in the QEMU (no KVM) VM: vcan-sim alone, idle with two drives,
+            // takes 66 % of a vCPU (4.2 s CPU in 6.3 s), so with the host loop beside it
+            // the VM cannot hold 1 kHz: 30-75 % of cycles without feedback, stalls of
+            // 16-40 ms, after which tens of ms of motion land between two samples. The
+            // calibration then stops on the position-jump / speed limits or its torque
+            // guard, as it should. Natively (modprobe vcan) this test runs;
+            // RTOBD_VCAN_CALIBRATE_IN_VM=1 forces it here.
+            eprintln!("SKIPPED in the VM: it cannot hold 1 kHz with vcan-sim beside the loop");
             return;
         }
         let _sim = vm_tolerant_sim();

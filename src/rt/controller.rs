@@ -94,6 +94,10 @@ struct AxisState {
     periods_since_sample: u32,
     /// The caller's count of periods between this sample and the last, if it knows it.
     sample_periods: Option<u32>,
+    /// Sums of the held current (A*periods) and feedforward (N*m*periods) since the last
+    /// fresh sample: over a gap the observers get the mean of what was really applied.
+    current_sum: f64,
+    feedforward_sum: f64,
     /// Identification command, and the ramped velocity reference, rad/s.
     identify: Option<IdentifyCommand>,
     identify_ref_rad_s: f64,
@@ -137,6 +141,8 @@ impl Controller {
                     last_estimate: JointEstimate::default(),
                     periods_since_sample: 0,
                     sample_periods: None,
+                    current_sum: 0.0,
+                    feedforward_sum: 0.0,
                     identify: None,
                     identify_ref_rad_s: 0.0,
                 })
@@ -231,6 +237,8 @@ impl Controller {
         for a in &mut self.axes {
             a.held_current_a = 0.0;
             a.held_feedforward_nm = 0.0;
+            a.current_sum = 0.0;
+            a.feedforward_sum = 0.0;
         }
         self.blend_from_nm.fill(0.0);
         self.blend_left = 0;
@@ -262,16 +270,21 @@ impl Controller {
         for i in 0..n {
             let a = &mut self.axes[i];
             a.periods_since_sample = a.periods_since_sample.saturating_add(periods);
+            let p = f64::from(periods);
+            a.current_sum += a.held_current_a * p;
+            a.feedforward_sum += a.held_feedforward_nm * p;
             if let Some(theta) = theta_rad[i] {
                 let span = a.sample_periods.take().unwrap_or(a.periods_since_sample);
                 if span > 1 {
                     a.estimator.note_elapsed_periods(span);
                 }
+                let held = f64::from(a.periods_since_sample.max(1));
+                let (current, feedforward) = (a.current_sum / held, a.feedforward_sum / held);
                 a.periods_since_sample = 0;
+                a.current_sum = 0.0;
+                a.feedforward_sum = 0.0;
                 a.last_theta_rad = theta;
-                a.last_estimate =
-                    a.estimator
-                        .update(theta, a.held_current_a, a.held_feedforward_nm);
+                a.last_estimate = a.estimator.update(theta, current, feedforward);
             }
             out[i].estimate = a.last_estimate;
         }
@@ -426,6 +439,38 @@ mod tests {
             "{}",
             out[0].estimate.dob_nm
         );
+    }
+
+    #[test]
+    fn over_a_feedback_gap_the_observers_get_the_mean_applied_current() {
+        // Torque alternating +-0.05 N*m every cycle, feedback only every second cycle,
+        // exact RTOB model, no external torque: the RTOB must read about zero. Were the
+        // last held current taken for the whole gap, it would read a 0.05 N*m bias.
+        let j = joint();
+        let spec = exact_axis_spec(&j, observer());
+        let stop = StopSpec {
+            damping_nm_s_per_rad: 0.0,
+            stop_cycles: 1,
+        };
+        let mut ctl = Controller::new(&[spec], &[], stop, 1);
+        ctl.set_mode(Mode::Identify);
+        let mut plant = Plant::new(PlantConfig::new(j));
+        let env = Environment::default();
+        let mut out = [AxisOutput::default()];
+        let mut rtob = Vec::new();
+        for k in 0..400 {
+            let t = if k % 2 == 0 { 0.05 } else { -0.05 };
+            assert!(ctl.set_identify_command(0, Some(IdentifyCommand::Torque(t))));
+            let theta = (k % 2 == 0).then(|| plant.encoder_rad());
+            ctl.step(&[theta], &mut out);
+            assert_eq!(out[0].torque_nm, t);
+            plant.advance(out[0].current_a, 1e-3, &env, &spec.nominal);
+            if k >= 200 {
+                rtob.push(out[0].estimate.rtob_nm);
+            }
+        }
+        let mean = rtob.iter().sum::<f64>() / rtob.len() as f64;
+        assert!(mean.abs() < 2e-3, "RTOB mean {mean} N*m");
     }
 
     /// Plants for two axes driven by the controller's current commands.

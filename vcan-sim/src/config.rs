@@ -14,6 +14,10 @@ pub struct SimConfig {
     pub interface: String,
     /// Physics / timer tick, us.
     pub step_us: u64,
+    /// Largest RK4 integration substep of the plants, us (10 us resolves the current
+    /// and stiction dynamics finely; a slow host, e.g. an emulated VM, that cannot
+    /// simulate in real time needs coarser steps).
+    pub substep_us: f64,
     /// iceoryx2 service for ground truth; empty disables it.
     pub truth_service: String,
     pub drive: Vec<DriveConfig>,
@@ -24,6 +28,7 @@ impl Default for SimConfig {
         Self {
             interface: "vcan0".into(),
             step_us: 100,
+            substep_us: 10.0,
             truth_service: "vcan-sim/truth".into(),
             drive: vec![
                 DriveConfig {
@@ -184,6 +189,11 @@ impl SimConfig {
             "must be within 10..=10000 us",
         )?;
         check(
+            self.substep_us.is_finite() && (1.0..=200.0).contains(&self.substep_us),
+            "substep-us",
+            "must be within 1..=200 us",
+        )?;
+        check(
             !self.drive.is_empty(),
             "drive",
             "configure at least one [[drive]]",
@@ -250,6 +260,7 @@ impl SimConfig {
             plant.current_lag_s = d.current_lag_ms * 1e-3;
             plant.initial_theta_rad = d.initial_angle_rad;
             plant.seed = d.seed;
+            plant.max_substep_s = self.substep_us * 1e-6;
             let environment = Environment {
                 disturbance: match d.disturbance.kind {
                     DisturbanceKind::None => Disturbance::None,
@@ -358,5 +369,17 @@ mod tests {
             .err()
             .unwrap();
         assert!(e.to_string().contains("used twice"), "{e}");
+    }
+
+    #[test]
+    fn substep_is_bounded() {
+        let e = SimConfig::from_toml("substep-us = 500.0\n[[drive]]\nnode-id = 3\n")
+            .unwrap()
+            .build()
+            .err()
+            .unwrap();
+        assert_eq!(e.to_string(), "substep-us: must be within 1..=200 us");
+        let c = SimConfig::from_toml("substep-us = 100.0\n[[drive]]\nnode-id = 3\n").unwrap();
+        assert_eq!(c.build().unwrap().len(), 1);
     }
 }

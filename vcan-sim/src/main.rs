@@ -22,7 +22,8 @@ parameter variation, encoder quantisation, disturbances, wall and operator hand.
 
 options:
   --interface IF     SocketCAN interface (default vcan0; any canX works)
-  --config FILE      TOML file (keys: interface, step-us, truth-service, [[drive]] with
+  --config FILE      TOML file (keys: interface, step-us, substep-us (plant RK4
+                     step, default 10), truth-service, [[drive]] with
                      name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
                      reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms,
                      inertia-variation-pct, torque-constant-variation-pct,

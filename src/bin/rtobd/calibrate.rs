@@ -29,13 +29,15 @@ use rtobd::observer::RtobModel;
 use rtobd::plot::{write_png, Panel, Series};
 use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
-use rtobd::rt::{Command, Controller, Cycle, Event, NoTelemetry};
+use rtobd::rt::{Command, Controller, Cycle, Event};
 use rtobd::sim::Environment;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
+
+use crate::telemetry::{spawn_publisher, DaemonTelemetry, StatusSnapshot};
 
 static ABORT: AtomicBool = AtomicBool::new(false);
 
@@ -314,10 +316,32 @@ fn on_bus<B: CanBus>(
     }
     let (cmd_tx, cmd_rx) = bounded::<Command>(16);
     let (ev_tx, ev_rx) = bounded::<Event>(256);
+    // Estimates and status go to shared memory as in the daemon, so `rtob-log` can
+    // record a calibration run (published from their own thread, never blocking here).
+    let (status_tx, _status_rx) = bounded::<StatusSnapshot>(16);
+    let (est_tx, est_rx) = bounded(256);
+    let (st_tx, st_rx) = bounded(16);
+    let ipc = &cfg.ipc;
+    let publisher = spawn_publisher(
+        (ipc.estimate_service.clone(), ipc.event_service.clone()),
+        (
+            ipc.status_service.clone(),
+            format!("{}/event", ipc.status_service),
+        ),
+        est_rx,
+        st_rx,
+    )?;
+    let telemetry = DaemonTelemetry::new(
+        status_tx,
+        est_tx,
+        st_tx,
+        cfg.axes.len(),
+        (cfg.bus_load.utilisation * 100.0) as f32,
+    );
     let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
     let cycle = Cycle::new(
         bus,
-        NoTelemetry,
+        telemetry,
         parts.cycle,
         parts.drives,
         controller,
@@ -355,6 +379,9 @@ fn on_bus<B: CanBus>(
     for s in &parts.cia402_startup {
         let _ = take_down_cia402(&mut axis.cycle_mut().bus, s);
     }
+    // Dropping the cycle closes the telemetry channels, which ends the publisher.
+    drop(axis);
+    let _ = publisher.join();
     Ok(outcome)
 }
 
