@@ -450,3 +450,39 @@ fn calibrate_refuses_while_the_daemon_owns_the_bus() {
     );
     assert!(!dir.join("cal/master.toml").exists());
 }
+
+/// Ctrl-C during a run: a damped stop, an "aborted" error, and no calibration file.
+#[test]
+fn ctrl_c_stops_a_calibration_and_writes_nothing() {
+    let (dir, cfg) = calibration_setup("calint");
+    // A slow sweep (160 s of simulated time) so the signal lands mid-run.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        .args(["calibrate", "gravity", "--axis", "master", "--yes"])
+        .args(["--sweep-speed-rad-s", "1", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.join("cal"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The handler is installed right after the plan is printed; then let it run a bit.
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("Ctrl-C stops every axis") {
+        line.clear();
+        assert!(stdout.read_line(&mut line).unwrap() > 0, "no plan printed");
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("aborted"), "{stderr}");
+    assert!(!dir.join("cal/master.toml").exists());
+    let reason = std::fs::read_to_string(dir.join("cal/master.toml.failed.txt")).unwrap();
+    assert!(reason.contains("aborted"), "{reason}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -444,13 +444,15 @@ pub fn run_friction(
     let mut r = Runner::new(axis, guard, total)?;
     r.move_to(plan.start_rad, MOVE_SPEED_RAD_S)?;
     let decimate = r.cycles(0.01).max(1);
-    let mut samples = Vec::new();
-    let mut points = Vec::new();
+    // Buffers sized up front: the loop runs in this thread and should not reallocate.
+    let per_run = r.cycles(plan.measure_s) / decimate + 2;
+    let mut samples = Vec::with_capacity(2 * plan.speeds_rad_s.len() * per_run);
+    let mut points = Vec::with_capacity(2 * plan.speeds_rad_s.len());
     for &speed in &plan.speeds_rad_s {
         for w in [speed.abs(), -speed.abs()] {
             let ramp_s = w.abs() / plan.ramp_rad_s2;
             let a = plan.ramp_rad_s2 * w.signum();
-            let mut run = Vec::new();
+            let mut run = Vec::with_capacity(per_run);
             let mut k = 0usize;
             r.velocity(
                 ramp_s + run_s,
@@ -591,7 +593,8 @@ pub fn run_gravity(
             *k += 1;
         }
     };
-    let (mut up, mut down) = (Vec::new(), Vec::new());
+    let per_sweep = r.cycles(sweep_s) / decimate + 2;
+    let (mut up, mut down) = (Vec::with_capacity(per_sweep), Vec::with_capacity(per_sweep));
     let mut k = 0;
     r.sweep(plan.to_rad, plan.speed_rad_s, |t, e| {
         collect(&mut up, t, e, &mut k)
@@ -738,7 +741,7 @@ pub fn run_inertia(
     for direction in [1.0, -1.0] {
         r.move_to(plan.park_rad, MOVE_SPEED_RAD_S)?;
         let theta0 = r.last.theta_rad;
-        let mut ramp = Vec::new();
+        let mut ramp = Vec::with_capacity(r.cycles(plan.duration_s) + 1);
         for k in 0..r.cycles(plan.duration_s) {
             let e = r.cycle(None, Some(direction * plan.torque_nm))?;
             if k >= skip {
@@ -867,7 +870,7 @@ pub fn verify(
     let mut r = Runner::new(axis, guard, duration + 4.0)?;
     r.move_to(plan.start_rad, MOVE_SPEED_RAD_S)?;
     let w = TAU * plan.frequency_hz;
-    let mut rtob = Vec::new();
+    let mut rtob = Vec::with_capacity(r.cycles(duration) + 1);
     r.velocity(
         duration,
         |t| plan.amplitude_rad_s * (w * t).sin(),
