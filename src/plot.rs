@@ -54,6 +54,18 @@ pub fn write_png(
     window: (f64, f64),
     panels: &[Panel<'_>],
 ) -> anyhow::Result<()> {
+    write_png_against(path, t_s, "t (s)", window, panels)
+}
+
+/// Draw panels stacked vertically against `x` (labelled `x_label`, with its unit),
+/// restricted to `[x0, x1]`; `x` must be sorted.
+pub fn write_png_against(
+    path: &Path,
+    t_s: &[f64],
+    x_label: &str,
+    window: (f64, f64),
+    panels: &[Panel<'_>],
+) -> anyhow::Result<()> {
     let text = fonts_available();
     let height = 360 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1000, height)).into_drawing_area();
@@ -86,7 +98,7 @@ pub fn write_png(
         if text {
             chart
                 .configure_mesh()
-                .x_desc("t (s)")
+                .x_desc(x_label)
                 .y_desc(panel.y_label)
                 .draw()?;
         } else {

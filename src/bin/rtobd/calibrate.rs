@@ -26,7 +26,7 @@ use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
 use rtobd::ident::FrictionFitOptions;
 use rtobd::model::{FrictionParams, GravityModel};
 use rtobd::observer::RtobModel;
-use rtobd::plot::{write_png, Panel, Series};
+use rtobd::plot::{write_png_against, Panel, Series};
 use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
 use rtobd::rt::{Command, Controller, Cycle, Event};
@@ -604,6 +604,14 @@ fn calibrate(
             s.coulomb_std_nm,
             s.residual_rms_nm,
         );
+        if s.stribeck_velocity_rad_s > 0.0 {
+            table += &row(
+                &format!("static F_s (w_s {} rad/s), N*m", s.stribeck_velocity_rad_s),
+                s.static_nm,
+                s.static_std_nm,
+                f64::NAN,
+            );
+        }
         table += &row(
             "viscous B_v, N*m*s/rad",
             s.viscous_nm_s_per_rad,
@@ -733,7 +741,7 @@ fn plot_gravity(path: &Path, res: &GravityResult) {
         th.last().copied().unwrap_or(0.0),
     );
     let panels = [Panel {
-        title: "gravity sweep: DOB vs link angle (x axis: theta_L, rad)".into(),
+        title: "gravity sweep: DOB vs link angle".into(),
         y_label: "N*m",
         series: vec![
             Series {
@@ -754,7 +762,10 @@ fn plot_gravity(path: &Path, res: &GravityResult) {
             },
         ],
     }];
-    report_plot(path, write_png(path, &th, window, &panels));
+    report_plot(
+        path,
+        write_png_against(path, &th, "theta_L (rad, link)", window, &panels),
+    );
 }
 
 fn plot_friction(path: &Path, res: &FrictionResult) {
@@ -780,7 +791,7 @@ fn plot_friction(path: &Path, res: &FrictionResult) {
         w.last().copied().unwrap_or(0.0),
     );
     let panels = [Panel {
-        title: "friction: DOB - gravity vs motor velocity (x axis: rad/s, sorted)".into(),
+        title: "friction: DOB minus fitted gravity vs motor velocity".into(),
         y_label: "N*m",
         series: vec![
             Series {
@@ -788,12 +799,15 @@ fn plot_friction(path: &Path, res: &FrictionResult) {
                 values: &dob,
             },
             Series {
-                label: "F_c*sgn(w) + B_v*w",
+                label: "fitted friction",
                 values: &fit,
             },
         ],
     }];
-    report_plot(path, write_png(path, &w, window, &panels));
+    report_plot(
+        path,
+        write_png_against(path, &w, "omega (rad/s, motor)", window, &panels),
+    );
 }
 
 fn report_plot(path: &Path, r: anyhow::Result<()>) {
