@@ -11,58 +11,31 @@
 //! removes. A bound of a few times that separates "recovered" from "wrong" (a missing
 //! K_tn/K_t scaling alone is 5 %).
 
-use crossbeam_channel::bounded;
+#[path = "common/sim_cycle.rs"]
+mod sim_cycle;
+
 use rtobd::bus::{SimBus, SimBusMode};
 use rtobd::calib::{
     run_friction, run_gravity, run_inertia, verify, CalibAxis, CalibError, CycleCalibAxis,
     FrictionPlan, GravityPlan, Guard, InertiaPlan, SoftLimits, VerifyPlan,
 };
 use rtobd::config::Config;
-use rtobd::daemon::setup::{cycle_parts, sim_drives};
+use rtobd::daemon::setup::sim_drives;
 use rtobd::model::JointParams;
 use rtobd::observer::{JointEstimate, RtobModel};
-use rtobd::rt::bringup::bring_up_cia402;
-use rtobd::rt::{fault, Command, Controller, Cycle, Event, NoTelemetry};
-use rtobd::sim::Environment;
+use rtobd::rt::{fault, NoTelemetry};
 
 type Axis = CycleCalibAxis<SimBus, NoTelemetry>;
 
 fn config() -> Config {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml");
-    let mut cfg = Config::load(path).unwrap();
-    for a in &mut cfg.axes {
-        a.sim.environment = Environment::default();
-    }
-    cfg
+    sim_cycle::free_motion_config()
 }
 
 /// Axis 0 (master) of config/sim.toml on a lockstep bus, enabled, in identify mode.
 fn axis(cfg: &Config) -> Axis {
-    let parts = cycle_parts(cfg).unwrap();
-    let mut bus = SimBus::new(SimBusMode::Lockstep, sim_drives(cfg).unwrap());
-    for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, 200_000_000).unwrap();
-    }
-    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
-    let (ev_tx, ev_rx) = bounded::<Event>(256);
-    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
-    let cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        parts.cycle,
-        parts.drives,
-        controller,
-        cmd_rx,
-        ev_tx,
-    );
-    let mut a = CycleCalibAxis::new(
-        cycle,
-        cmd_tx,
-        ev_rx,
-        0,
-        parts.axes[0],
-        cfg.axes[0].gearbox.ratio,
-    );
+    let bus = SimBus::new(SimBusMode::Lockstep, sim_drives(cfg).unwrap());
+    let (cycle, cmd_tx, ev_rx, specs) = sim_cycle::cycle_on(bus, cfg);
+    let mut a = CycleCalibAxis::new(cycle, cmd_tx, ev_rx, 0, specs[0], cfg.axes[0].gearbox.ratio);
     a.start().unwrap();
     a
 }

@@ -3,14 +3,13 @@
 //! receive window (delivered in the next cycle). What a software-emulated VM does to the
 //! vcan suite, without the VM. Identification motion must stay stable and fault-free.
 
-use crossbeam_channel::bounded;
+#[path = "common/sim_cycle.rs"]
+mod sim_cycle;
+
 use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
-use rtobd::config::Config;
-use rtobd::daemon::setup::{cycle_parts, sim_drives};
+use rtobd::daemon::setup::sim_drives;
 use rtobd::drive::CanFrame;
-use rtobd::rt::bringup::bring_up_cia402;
-use rtobd::rt::{describe_faults, Command, Controller, Cycle, Event, Mode, NoTelemetry};
-use rtobd::sim::Environment;
+use rtobd::rt::{describe_faults, Command, Mode};
 
 /// SimBus, but a seeded fraction of received frames is held back to the next cycle and
 /// a seeded fraction of wake-ups is late by 1-3 periods.
@@ -75,40 +74,22 @@ impl CanBus for LossyBus {
 }
 
 fn run(late_fraction: f64, wake_late_fraction: f64) -> (f64, u32, u64, u64, u64) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml");
-    let mut cfg = Config::load(path).unwrap();
-    for a in &mut cfg.axes {
-        a.sim.environment = Environment::default();
-    }
-    let parts = cycle_parts(&cfg).unwrap();
-    let mut bus = LossyBus {
+    let cfg = sim_cycle::free_motion_config();
+    let bus = LossyBus {
         inner: SimBus::new(SimBusMode::Lockstep, sim_drives(&cfg).unwrap()),
         rng: 0x9E37_79B9_7F4A_7C15,
         late_fraction: 0.0,
         wake_late_fraction: 0.0,
-        period_ns: parts.cycle.period_ns,
+        period_ns: cfg.daemon.period_ns(),
         held: Vec::new(),
         release: Vec::new(),
         delayed: 0,
         late_wakes: 0,
     };
-    for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, 200_000_000).unwrap();
-    }
-    bus.late_fraction = late_fraction;
-    bus.wake_late_fraction = wake_late_fraction;
-    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
-    let (ev_tx, ev_rx) = bounded::<Event>(100_000);
-    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
-    let mut cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        parts.cycle,
-        parts.drives,
-        controller,
-        cmd_rx,
-        ev_tx,
-    );
+    // Bring-up on a clean bus; the losses start with the cycle.
+    let (mut cycle, cmd_tx, ev_rx, _) = sim_cycle::cycle_on(bus, &cfg);
+    cycle.bus.late_fraction = late_fraction;
+    cycle.bus.wake_late_fraction = wake_late_fraction;
     cycle.enable_drives();
     for _ in 0..500 {
         cycle.run_once();

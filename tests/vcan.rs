@@ -133,6 +133,19 @@ fn startup(node: u8, host_timeout_ms: u16) -> CstStartupConfig {
     }
 }
 
+/// Both simulated drives report Switch On Disabled (power stage off, no fault).
+fn assert_both_switched_off() {
+    let mut b = bus();
+    for node in [1, 2] {
+        let sw = statusword(&mut b, node);
+        assert_eq!(
+            PowerState::from_statusword(sw).ok(),
+            Some(PowerState::SwitchOnDisabled),
+            "node {node}: {sw:#06x}"
+        );
+    }
+}
+
 fn statusword(bus: &mut SocketCanBus, node: u8) -> u16 {
     let req = SdoRequest::upload(0x6041, 0);
     let data = sdo_transfer(bus, NodeId::new(node).unwrap(), &req, 2_000_000_000)
@@ -430,15 +443,7 @@ mod daemon_over_vcan {
         unsafe { libc::kill(d.child.id() as i32, libc::SIGTERM) };
         d.wait_for("stopped: drives disabled", Duration::from_secs(20));
         assert!(d.child.wait().unwrap().success());
-        let mut b = bus();
-        for node in [1, 2] {
-            let sw = statusword(&mut b, node);
-            assert_eq!(
-                PowerState::from_statusword(sw).ok(),
-                Some(PowerState::SwitchOnDisabled),
-                "node {node}: {sw:#06x}"
-            );
-        }
+        assert_both_switched_off();
     }
 
     /// vcan-sim's ground truth, read from shared memory, against rtobd's estimates read
@@ -623,15 +628,7 @@ mod daemon_over_vcan {
             assert!(dir.join("cal").join(name).is_file(), "{name}");
         }
         // The drives were left disabled.
-        let mut b = bus();
-        for node in [1, 2] {
-            let sw = statusword(&mut b, node);
-            assert_eq!(
-                PowerState::from_statusword(sw).ok(),
-                Some(PowerState::SwitchOnDisabled),
-                "node {node}: {sw:#06x}"
-            );
-        }
+        assert_both_switched_off();
         // The configuration now carries the calibrated model.
         let check = Process::new(&rtobd)
             .arg("check-config")

@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::telemetry::{spawn_publisher, DaemonTelemetry, StatusSnapshot};
+use crate::telemetry::{start_telemetry, StatusSnapshot};
 
 static ABORT: AtomicBool = AtomicBool::new(false);
 
@@ -319,25 +319,7 @@ fn on_bus<B: CanBus>(
     // Estimates and status go to shared memory as in the daemon, so `rtob-log` can
     // record a calibration run (published from their own thread, never blocking here).
     let (status_tx, _status_rx) = bounded::<StatusSnapshot>(16);
-    let (est_tx, est_rx) = bounded(256);
-    let (st_tx, st_rx) = bounded(16);
-    let ipc = &cfg.ipc;
-    let publisher = spawn_publisher(
-        (ipc.estimate_service.clone(), ipc.event_service.clone()),
-        (
-            ipc.status_service.clone(),
-            format!("{}/event", ipc.status_service),
-        ),
-        est_rx,
-        st_rx,
-    )?;
-    let telemetry = DaemonTelemetry::new(
-        status_tx,
-        est_tx,
-        st_tx,
-        cfg.axes.len(),
-        (cfg.bus_load.utilisation * 100.0) as f32,
-    );
+    let (telemetry, publisher) = start_telemetry(cfg, status_tx)?;
     let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
     let cycle = Cycle::new(
         bus,

@@ -7,7 +7,7 @@
 
 use crate::control_server::{ControlServer, SharedStatus};
 use crate::notify::Notifier;
-use crate::telemetry::{spawn_publisher, DaemonTelemetry, StatusSnapshot};
+use crate::telemetry::{start_telemetry, StatusSnapshot};
 use crossbeam_channel::{bounded, Receiver};
 use rtobd::bus::{CanBus, SimBus, SocketCanBus};
 use rtobd::config::{BusKind, Config};
@@ -101,26 +101,9 @@ fn run_on<B: CanBus + Send + 'static>(
     let startup = parts.cia402_startup.clone();
     let rt_cmd_tx = cmd_tx.clone();
     // Shared memory: ports are created (and checked) now, before anything is powered.
-    let (est_tx, est_rx) = bounded(256);
-    let (st_tx, st_rx) = bounded(16);
+    let (telemetry, publisher) = start_telemetry(&cfg, status_tx)?;
     let ipc = &cfg.ipc;
-    let publisher = spawn_publisher(
-        (ipc.estimate_service.clone(), ipc.event_service.clone()),
-        (
-            ipc.status_service.clone(),
-            format!("{}/event", ipc.status_service),
-        ),
-        est_rx,
-        st_rx,
-    )?;
     info!(estimates = %ipc.estimate_service, status = %ipc.status_service, "shared-memory services up");
-    let telemetry = DaemonTelemetry::new(
-        status_tx,
-        est_tx,
-        st_tx,
-        cfg.axes.len(),
-        (cfg.bus_load.utilisation * 100.0) as f32,
-    );
     let rt = std::thread::Builder::new()
         .name("rtobd-rt".into())
         .spawn(move || {

@@ -261,3 +261,32 @@ pub fn spawn_publisher(
         Err(_) => anyhow::bail!("shared-memory publisher thread ended before it started"),
     }
 }
+
+/// The daemon's telemetry for `cfg`: the shared-memory publisher thread (ports created and
+/// checked now, before anything is powered) and the real-time side feeding it, which also
+/// sends status snapshots to `status`.
+pub fn start_telemetry(
+    cfg: &rtobd::config::Config,
+    status: Sender<StatusSnapshot>,
+) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
+    let (est_tx, est_rx) = crossbeam_channel::bounded(256);
+    let (st_tx, st_rx) = crossbeam_channel::bounded(16);
+    let ipc = &cfg.ipc;
+    let publisher = spawn_publisher(
+        (ipc.estimate_service.clone(), ipc.event_service.clone()),
+        (
+            ipc.status_service.clone(),
+            format!("{}/event", ipc.status_service),
+        ),
+        est_rx,
+        st_rx,
+    )?;
+    let telemetry = DaemonTelemetry::new(
+        status,
+        est_tx,
+        st_tx,
+        cfg.axes.len(),
+        (cfg.bus_load.utilisation * 100.0) as f32,
+    );
+    Ok((telemetry, publisher))
+}

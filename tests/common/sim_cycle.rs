@@ -1,0 +1,50 @@
+//! The daemon's cycle built from `config/sim.toml` the way `rtobd` builds it, on any bus,
+//! with nothing touching the joints (no disturbance, no hand): calibration conditions.
+
+use crossbeam_channel::{bounded, Receiver, Sender};
+use rtobd::bus::CanBus;
+use rtobd::config::Config;
+use rtobd::daemon::setup::cycle_parts;
+use rtobd::rt::bringup::bring_up_cia402;
+use rtobd::rt::{AxisSpec, Command, Controller, Cycle, Event, NoTelemetry};
+use rtobd::sim::Environment;
+
+/// config/sim.toml in free motion.
+pub fn free_motion_config() -> Config {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml");
+    let mut cfg = Config::load(path).unwrap();
+    for a in &mut cfg.axes {
+        a.sim.environment = Environment::default();
+    }
+    cfg
+}
+
+/// Drives brought up on `bus`, then the cycle (drives not yet enabled), its command
+/// sender, event receiver and the axes' specs.
+pub fn cycle_on<B: CanBus>(
+    mut bus: B,
+    cfg: &Config,
+) -> (
+    Cycle<B, NoTelemetry>,
+    Sender<Command>,
+    Receiver<Event>,
+    Vec<AxisSpec>,
+) {
+    let parts = cycle_parts(cfg).unwrap();
+    for s in &parts.cia402_startup {
+        bring_up_cia402(&mut bus, s, 200_000_000).unwrap();
+    }
+    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
+    let (ev_tx, ev_rx) = bounded::<Event>(100_000);
+    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
+    let cycle = Cycle::new(
+        bus,
+        NoTelemetry,
+        parts.cycle,
+        parts.drives,
+        controller,
+        cmd_rx,
+        ev_tx,
+    );
+    (cycle, cmd_tx, ev_rx, parts.axes)
+}
