@@ -524,8 +524,13 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 _ => break,
             }
         }
+        // SYNC-driven axes (CiA 402) answer the SYNC sent below: what was queued is late
+        // and does not complete this window. Command-driven axes (MIT) answer the
+        // previous cycle's command, so their queued reply is this cycle's feedback.
         for a in &mut self.axes {
-            a.got_feedback = 0;
+            if a.heartbeat.is_some() {
+                a.got_feedback = 0;
+            }
         }
         self.frames.clear();
         if self.axes.iter().any(|a| a.heartbeat.is_some()) {
