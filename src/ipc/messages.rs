@@ -102,9 +102,13 @@ pub mod fault {
     pub const OVERRUN_STORM: u32 = 1 << 9;
     /// Emergency stop requested (hardware input or operator).
     pub const ESTOP: u32 = 1 << 10;
+    /// Frames to the drives could not be sent.
+    pub const SEND_FAILED: u32 = 1 << 11;
+    /// A drive did not reach Operation Enabled within its grace time after enabling.
+    pub const ENABLE_TIMEOUT: u32 = 1 << 12;
 
     /// Every defined bit with its name, lowest bit first.
-    pub const NAMES: [(u32, &str); 11] = [
+    pub const NAMES: [(u32, &str); 13] = [
         (FEEDBACK_LOST, "FEEDBACK_LOST"),
         (HEARTBEAT_LOST, "HEARTBEAT_LOST"),
         (EMCY, "EMCY"),
@@ -116,10 +120,12 @@ pub mod fault {
         (LIMIT_CURRENT, "LIMIT_CURRENT"),
         (OVERRUN_STORM, "OVERRUN_STORM"),
         (ESTOP, "ESTOP"),
+        (SEND_FAILED, "SEND_FAILED"),
+        (ENABLE_TIMEOUT, "ENABLE_TIMEOUT"),
     ];
 
     /// The union of all defined bits; any other bit is reserved and zero.
-    pub const ALL: u32 = (1 << 11) - 1;
+    pub const ALL: u32 = (1 << 13) - 1;
 
     /// Names of the bits set in `flags`, lowest bit first (reserved bits are ignored).
     pub fn names(flags: u32) -> impl Iterator<Item = &'static str> {

@@ -399,14 +399,18 @@ mod tests {
                 fault::LIMIT_POSITION,
                 fault::LIMIT_VELOCITY,
                 fault::OVERRUN_STORM,
-                fault::ESTOP
+                fault::ESTOP,
+                fault::SEND_FAILED,
+                fault::ENABLE_TIMEOUT
             ],
             [
                 w::POSITION_JUMP,
                 w::LIMIT_POSITION,
                 w::LIMIT_VELOCITY,
                 w::OVERRUN_STORM,
-                w::ESTOP
+                w::ESTOP,
+                w::SEND_FAILED,
+                w::ENABLE_TIMEOUT
             ]
         );
     }
