@@ -334,7 +334,12 @@ mod daemon_over_vcan {
                 &format!("command-socket = \"{socket}\""),
             )
             .replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"")
-            .replace("kind = \"sim\"", "kind = \"socketcan\"\ninterface = \"vcan0\"")
+            .replace(
+                "kind = \"sim\"",
+                // A simulated drive in an emulated VM can take far longer than a real
+                // one to answer an SDO.
+                "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000",
+            )
             .replace("sim-mode = \"realtime\"\n", "")
             .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
             + &format!(

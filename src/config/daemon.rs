@@ -64,6 +64,15 @@ pub struct BusSettings {
     pub sim_mode: SimBusMode,
     /// Bus load above which the check warns, fraction of capacity.
     pub bus_load_warn_fraction: f64,
+    /// How long one SDO transfer of the drive bring-up may take, ms.
+    pub sdo_timeout_ms: u32,
+}
+
+impl BusSettings {
+    /// [`Self::sdo_timeout_ms`] in ns.
+    pub fn sdo_timeout_ns(&self) -> u64 {
+        u64::from(self.sdo_timeout_ms) * 1_000_000
+    }
 }
 
 pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
@@ -224,5 +233,14 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
             SimMode::Lockstep => SimBusMode::Lockstep,
         },
         bus_load_warn_fraction,
+        sdo_timeout_ms: raw.sdo_timeout_ms.map_or(Ok(200), |v| {
+            int(
+                &p("sdo-timeout-ms"),
+                v,
+                10,
+                10_000,
+                "give the SDO answer timeout in ms, e.g. 200 (slow drives or hosts: more)",
+            )
+        })? as u32,
     })
 }

@@ -59,6 +59,7 @@ pub struct RawBus {
     pub fd: Option<bool>,
     pub sim_mode: Option<SimMode>,
     pub bus_load_warn: Option<f64>,
+    pub sdo_timeout_ms: Option<i64>,
 }
 
 /// Which bus the daemon opens.

@@ -136,6 +136,20 @@ fn bus_rules() {
     assert_error(&e, "bus.interface", &["1 to 15 characters"]);
     let e = error_of(&[("bus-load-warn = 0.8", "bus-load-warn = 0.0")]);
     assert_error(&e, "bus.bus-load-warn", &["0 < bus-load-warn <= 1"]);
+    let e = error_of(&[(
+        "bus-load-warn = 0.8",
+        "bus-load-warn = 0.8\nsdo-timeout-ms = 5",
+    )]);
+    assert_error(&e, "bus.sdo-timeout-ms", &["10 <= sdo-timeout-ms <= 10000"]);
+    let c = config_of(&[(
+        "bus-load-warn = 0.8",
+        "bus-load-warn = 0.8\nsdo-timeout-ms = 1500",
+    )]);
+    assert_eq!(
+        (c.bus.sdo_timeout_ms, c.bus.sdo_timeout_ns()),
+        (1500, 1_500_000_000)
+    );
+    assert_eq!(config_of(&[]).bus.sdo_timeout_ms, 200);
     let c = config_of(&[(
         BUS,
         "kind = \"socketcan\"\nfd = true\ndata-bitrate = 5000000\nsim-mode = \"lockstep\"\n",

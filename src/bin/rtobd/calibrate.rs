@@ -302,7 +302,7 @@ fn on_bus<B: CanBus>(
     method: &str,
 ) -> anyhow::Result<Outcome> {
     for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, 200_000_000)
+        bring_up_cia402(&mut bus, s, cfg.bus.sdo_timeout_ns())
             .map_err(|e| anyhow::anyhow!("drive bring-up failed (node {}): {e}", s.node.get()))?;
     }
     if cfg.bus.kind == BusKind::Socketcan {

@@ -69,7 +69,7 @@ fn run_on<B: CanBus + Send + 'static>(
 ) -> anyhow::Result<()> {
     // Bring the drives up before anything is powered: a refusal stops here, nothing moves.
     for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, 200_000_000)
+        bring_up_cia402(&mut bus, s, cfg.bus.sdo_timeout_ns())
             .map_err(|e| anyhow::anyhow!("drive bring-up failed: {e}"))?;
         info!(
             node = s.node.get(),
