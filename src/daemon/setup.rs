@@ -1,14 +1,19 @@
 //! From a validated configuration to the real-time cycle's parts (configuration time:
 //! allocates, may fail with a message naming the axis).
 
+use crate::bus::CanBus;
 use crate::config::{BusKind, Config, StartMode, StopMode};
 use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::NodeId;
 use crate::drive::mit::MitFlavor;
 use crate::drive::{AnyDrive, ProtocolKind};
 use crate::model::GravityModel;
-use crate::rt::{AxisLimits, AxisSpec, CycleConfig, Mode, PairSpec, StopSpec};
+use crate::rt::{
+    AxisLimits, AxisSpec, Command, Controller, Cycle, CycleConfig, Event, Mode, PairSpec, StopSpec,
+    Telemetry,
+};
 use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
+use crossbeam_channel::{Receiver, Sender};
 
 /// The host's own CANopen node id (its heartbeat producer; the drives consume it).
 pub const HOST_NODE_ID: u8 = 127;
@@ -30,6 +35,29 @@ pub struct CycleParts {
     /// Start-up plans of the CiA 402 axes.
     pub cia402_startup: Vec<CstStartupConfig>,
     pub start_mode: Mode,
+}
+
+impl CycleParts {
+    /// The real-time cycle over `bus` (allocates: configuration time). The drives start
+    /// disabled; `commands` and `events` are the cycle's ends of its channels.
+    pub fn build_cycle<B: CanBus, T: Telemetry>(
+        &self,
+        bus: B,
+        telemetry: T,
+        commands: Receiver<Command>,
+        events: Sender<Event>,
+    ) -> Cycle<B, T> {
+        let controller = Controller::new(&self.axes, &self.pairs, self.stop, self.blend_cycles);
+        Cycle::new(
+            bus,
+            telemetry,
+            self.cycle,
+            self.drives.clone(),
+            controller,
+            commands,
+            events,
+        )
+    }
 }
 
 /// Why the parts could not be built (the config validated, but a drive refused it).

@@ -6,7 +6,7 @@ use rtobd::bus::CanBus;
 use rtobd::config::Config;
 use rtobd::daemon::setup::cycle_parts;
 use rtobd::rt::bringup::bring_up_cia402;
-use rtobd::rt::{AxisSpec, Command, Controller, Cycle, Event, NoTelemetry};
+use rtobd::rt::{AxisSpec, Command, Cycle, Event, NoTelemetry};
 use rtobd::sim::Environment;
 
 /// config/sim.toml in free motion.
@@ -36,15 +36,6 @@ pub fn cycle_on<B: CanBus>(
     }
     let (cmd_tx, cmd_rx) = bounded::<Command>(16);
     let (ev_tx, ev_rx) = bounded::<Event>(100_000);
-    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
-    let cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        parts.cycle,
-        parts.drives,
-        controller,
-        cmd_rx,
-        ev_tx,
-    );
+    let cycle = parts.build_cycle(bus, NoTelemetry, cmd_rx, ev_tx);
     (cycle, cmd_tx, ev_rx, parts.axes)
 }

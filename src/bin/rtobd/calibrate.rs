@@ -29,7 +29,7 @@ use rtobd::observer::RtobModel;
 use rtobd::plot::{write_png_against, Panel, Series};
 use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
-use rtobd::rt::{Command, Controller, Cycle, Event};
+use rtobd::rt::{Command, Event};
 use rtobd::sim::Environment;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -156,6 +156,10 @@ fn plans(ax: &AxisSettings, o: &Options) -> Plans {
         gravity.speed_rad_s = w;
     }
     let mut friction = FrictionPlan::default_at(mid, rated);
+    friction.fit = FrictionFitOptions {
+        fit_bias: false,
+        stribeck_velocity_rad_s: o.stribeck_velocity_rad_s,
+    };
     if let Some(ws) = o.stribeck_velocity_rad_s {
         // The Stribeck term needs speeds below 2*w_s and above: add slow ones.
         let mut v = vec![0.5 * ws, ws, 1.5 * ws];
@@ -320,16 +324,7 @@ fn on_bus<B: CanBus>(
     // record a calibration run (published from their own thread, never blocking here).
     let (status_tx, _status_rx) = bounded::<StatusSnapshot>(16);
     let (telemetry, publisher) = start_telemetry(cfg, status_tx)?;
-    let controller = Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
-    let cycle = Cycle::new(
-        bus,
-        telemetry,
-        parts.cycle,
-        parts.drives,
-        controller,
-        cmd_rx,
-        ev_tx,
-    );
+    let cycle = parts.build_cycle(bus, telemetry, cmd_rx, ev_tx);
     let ax = &cfg.axes[index];
     let mut axis = CycleCalibAxis::new(
         cycle,
@@ -461,12 +456,6 @@ fn calibrate(
     let (do_f, do_g, do_i) = opts.what;
     let out = opts.out.as_path();
     let (gplan, fplan) = (&plans.gravity, &plans.friction);
-    let mut fplan = fplan.clone();
-    fplan.fit = FrictionFitOptions {
-        fit_bias: false,
-        stribeck_velocity_rad_s: opts.stribeck_velocity_rad_s,
-    };
-    let fplan = &fplan;
     let plot = opts.plot;
     let limits = SoftLimits::from_axis(ax);
     let mut file = CalibrationFile {

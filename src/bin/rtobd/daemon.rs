@@ -15,7 +15,7 @@ use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
 use rtobd::drive::AxisStatus;
 use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
-use rtobd::rt::{describe_faults, Command, CommandRefusal, Controller, Cycle, Event};
+use rtobd::rt::{describe_faults, Command, CommandRefusal, Event};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -113,17 +113,7 @@ fn run_on<B: CanBus + Send + 'static>(
                 return None;
             }
             let _ = ready_tx.send(Ok(report.refusals));
-            let controller =
-                Controller::new(&parts.axes, &parts.pairs, parts.stop, parts.blend_cycles);
-            let mut cycle = Cycle::new(
-                bus,
-                telemetry,
-                parts.cycle,
-                parts.drives,
-                controller,
-                cmd_rx,
-                ev_tx,
-            );
+            let mut cycle = parts.build_cycle(bus, telemetry, cmd_rx, ev_tx);
             cycle.enable_drives();
             let n = parts.axes.len();
             let mut start_mode_sent = false;
