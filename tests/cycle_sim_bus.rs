@@ -33,6 +33,7 @@ fn startup(node: u8) -> CstStartupConfig {
         host_heartbeat_timeout_ms: 200,
         host_loss_reaction: HostLossReaction::FaultSignal,
         cycle_period_us: 1000,
+        rpdo_timeout_ms: 100,
         disable_unused_pdos: true,
     }
 }

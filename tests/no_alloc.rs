@@ -131,6 +131,7 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
             host_heartbeat_timeout_ms: 200,
             host_loss_reaction: HostLossReaction::FaultSignal,
             cycle_period_us: 1000,
+            rpdo_timeout_ms: 100,
             disable_unused_pdos: true,
         };
         bring_up_cia402(&mut bus, &s, 50_000_000).unwrap();

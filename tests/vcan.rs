@@ -89,20 +89,46 @@ impl Drop for Sim {
     }
 }
 
-/// SYNC/RPDO watchdog of the simulated drives, ms. A software-emulated VM on a loaded
-/// host can stall for hundreds of milliseconds, so there it is 1 s; natively 100 ms. (Its
-/// exact timing is tested without a VM in `src/sim/drive`; here only that it trips.)
-fn watchdog_ms() -> u64 {
-    if std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm") {
-        1000
+/// Whether the suite runs in the software-emulated VM (scripts/vcan-run.sh says so).
+fn in_vm() -> bool {
+    std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm")
+}
+
+/// The cycle period of the host side, us: 1 kHz natively; 250 Hz in the emulated VM,
+/// whose CPU cannot run vcan-sim and a 1 kHz loop side by side (docs/vcan.md). What the
+/// suite checks is function over a real SocketCAN interface, not timing.
+fn period_us() -> u64 {
+    if in_vm() {
+        4000
     } else {
-        100
+        1000
+    }
+}
+
+/// vcan-sim's clock for the suite: one SYNC period of physics per SYNC received, so a
+/// descheduled simulator or host changes nothing the host's estimators see; a 1 ms
+/// timer tick (heartbeats, watchdogs once the master is silent). Drives have a
+/// holding brake (the default): a joint does not fall while its drive is disabled.
+const SIM_CLOCK: &str = "clock = \"sync-locked\"\nstep-us = 1000\n";
+
+/// Wait (bounded) until node `node` reports Fault on its own; its statusword then.
+/// How fast the drive-side watchdog fires is tested without a VM in `src/sim/drive`;
+/// here only that it does, over a real socket.
+fn wait_for_drive_fault(bus: &mut SocketCanBus, node: u8) -> u16 {
+    let end = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        let sw = statusword(bus, node);
+        if PowerState::from_statusword(sw).ok() == Some(PowerState::Fault)
+            || std::time::Instant::now() > end
+        {
+            return sw;
+        }
+        std::thread::sleep(Duration::from_millis(50));
     }
 }
 
 fn two_drives_config() -> String {
-    let w = watchdog_ms();
-    format!("interface = \"vcan0\"\n[[drive]]\nnode-id = 1\nwatchdog-ms = {w}\n[[drive]]\nnode-id = 2\nwatchdog-ms = {w}\n")
+    format!("{SIM_CLOCK}interface = \"vcan0\"\n[[drive]]\nnode-id = 1\n[[drive]]\nnode-id = 2\n")
 }
 
 fn truth_service() -> String {
@@ -128,7 +154,8 @@ fn startup(node: u8, host_timeout_ms: u16) -> CstStartupConfig {
         host_node: NodeId::new(HOST_NODE).unwrap(),
         host_heartbeat_timeout_ms: host_timeout_ms,
         host_loss_reaction: HostLossReaction::FaultSignal,
-        cycle_period_us: 1000,
+        cycle_period_us: period_us() as u32,
+        rpdo_timeout_ms: host_timeout_ms,
         disable_unused_pdos: true,
     }
 }
@@ -163,7 +190,7 @@ fn cycle(
 ) {
     let j = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
     let observer = ObserverConfig {
-        period_s: 1e-3,
+        period_s: period_us() as f64 * 1e-6,
         velocity_cutoff_rad_s: 6283.0,
         dob_cutoff_rad_s: 188.5,
         rtob_cutoff_rad_s: 188.5,
@@ -206,8 +233,8 @@ fn cycle(
     let (ctx, crx) = bounded(16);
     let (etx, _erx) = bounded(1024);
     let config = CycleConfig {
-        period_ns: 1_000_000,
-        receive_window_ns: 600_000,
+        period_ns: period_us() * 1000,
+        receive_window_ns: period_us() * 600,
         host_node: HOST_NODE,
         host_heartbeat_period_ns: 50_000_000,
         drive_heartbeat_timeout_ns: 1_000_000_000,
@@ -222,7 +249,6 @@ fn cycle(
 
 #[test]
 fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
-    // VM-tolerant drive watchdog (see `watchdog_ms`).
     let _sim = Sim::start(Some(&two_drives_config()));
     let mut b = bus();
     for node in [1, 2] {
@@ -278,8 +304,7 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
 #[test]
 fn drive_watchdog_removes_torque_when_the_host_stops() {
     let _sim = Sim::start(Some(&format!(
-        "interface = \"vcan0\"\n[[drive]]\nnode-id = 3\nwatchdog-ms = {}\n",
-        watchdog_ms()
+        "{SIM_CLOCK}interface = \"vcan0\"\n[[drive]]\nnode-id = 3\n"
     )));
     let mut b = bus();
     bring_up_cia402(&mut b, &startup(3, 2000), 2_000_000_000).unwrap();
@@ -292,8 +317,7 @@ fn drive_watchdog_removes_torque_when_the_host_stops() {
     assert_eq!(c.feedback(0).unwrap().status, AxisStatus::Enabled);
     // The host "dies": no more SYNC, RPDO or heartbeat.
     let mut b = c.bus;
-    std::thread::sleep(Duration::from_millis(watchdog_ms() + 400));
-    let sw = statusword(&mut b, 3);
+    let sw = wait_for_drive_fault(&mut b, 3);
     assert_eq!(
         PowerState::from_statusword(sw).ok(),
         Some(PowerState::Fault),
@@ -328,7 +352,9 @@ mod daemon_over_vcan {
             .unwrap();
         let p = format!("rtobd-vcan-{tag}-{}", std::process::id());
         let gravity = "gravity = { amplitude-motor-nm = 0.024516625, offset-rad = 0.0 }\n";
+        let rate_hz = 1_000_000 / period_us();
         let cfg = base
+            .replace("loop-rate-hz = 1000", &format!("loop-rate-hz = {rate_hz}"))
             .replace(
                 "command-socket = \"/tmp/rtobd-sim/control.sock\"",
                 &format!("command-socket = \"{socket}\""),
@@ -429,13 +455,13 @@ mod daemon_over_vcan {
         }
     }
 
-    fn vm_tolerant_sim() -> Sim {
+    fn two_drive_sim() -> Sim {
         Sim::start(Some(&two_drives_config()))
     }
 
     #[test]
     fn daemon_commands_and_sigterm_disables_the_drives() {
-        let _sim = vm_tolerant_sim();
+        let _sim = two_drive_sim();
         let mut d = Rtobd::start("term");
         let status = d.ctl("status");
         assert!(
@@ -457,7 +483,7 @@ mod daemon_over_vcan {
     fn truth_crosses_processes_and_matches_the_daemons_estimate() {
         use rtobd::ipc::truth::TruthSubscriber;
         use rtobd::ipc::{EstimateSubscriber, ServiceNames};
-        let sim = vm_tolerant_sim();
+        let sim = two_drive_sim();
         let mut d = Rtobd::start("truth");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
         let (t_data, t_event) = (sim.1.clone(), format!("{}/event", sim.1));
@@ -516,17 +542,16 @@ mod daemon_over_vcan {
 
     #[test]
     fn kill_9_of_the_daemon_makes_the_drives_drop_torque() {
-        let _sim = vm_tolerant_sim();
+        let _sim = two_drive_sim();
         let mut d = Rtobd::start("kill");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
         // SAFETY: signalling our own child.
         unsafe { libc::kill(d.child.id() as i32, libc::SIGKILL) };
         let _ = d.child.wait();
         // The drives' SYNC/RPDO watchdog must remove torque on its own.
-        std::thread::sleep(Duration::from_millis(watchdog_ms() + 400));
         let mut b = bus();
         for node in [1, 2] {
-            let sw = statusword(&mut b, node);
+            let sw = wait_for_drive_fault(&mut b, node);
             assert_eq!(
                 PowerState::from_statusword(sw).ok(),
                 Some(PowerState::Fault),
@@ -548,26 +573,14 @@ mod daemon_over_vcan {
 
     /// `rtobd calibrate all` against vcan-sim's simulated joint (paper motor, +10 % J,
     /// -5 % K_t, quantised encoder) over vcan0, then `check-config` loads the result.
-    /// Truth is vcan-sim's joint in the DOB's units (times K_tn/K_t). The bounds (10 %,
-    /// gravity 5 %) are wider than the lockstep test's (tests/calibrate_cycle.rs, 1-3 %):
-    /// real time over a real socket adds jitter the lockstep run does not have.
+    /// Truth is vcan-sim's joint in the DOB's units (times K_tn/K_t). The bounds are the
+    /// lockstep test's (tests/calibrate_cycle.rs: Coulomb 2 %, viscous 3 %, gravity 1 %,
+    /// inertia 2 %): with vcan-sim's clock locked to SYNC the samples are the plant's at
+    /// each SYNC, however late the emulated VM delivers them.
     #[test]
     fn calibrate_all_over_vcan_and_the_daemon_loads_the_result() {
         use rtobd::calib::file::CalibrationFile;
-        if std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm")
-            && std::env::var("RTOBD_VCAN_CALIBRATE_IN_VM").is_err()
-        {
-            // Measured in the QEMU (no KVM) VM: vcan-sim alone, idle with two drives,
-            // takes 66 % of a vCPU (4.2 s CPU in 6.3 s), so with the host loop beside it
-            // the VM cannot hold 1 kHz: 30-75 % of cycles without feedback, stalls of
-            // 16-40 ms, after which tens of ms of motion land between two samples. The
-            // calibration then stops on the position-jump / speed limits or its torque
-            // guard, as it should. Natively (modprobe vcan) this test runs;
-            // RTOBD_VCAN_CALIBRATE_IN_VM=1 forces it here.
-            eprintln!("SKIPPED in the VM: it cannot hold 1 kHz with vcan-sim beside the loop");
-            return;
-        }
-        let _sim = vm_tolerant_sim();
+        let _sim = two_drive_sim();
         let (dir, path, _) = daemon_config("calib", "calibration-file = \"cal/master.toml\"\n");
         let rtobd =
             std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
@@ -602,26 +615,30 @@ mod daemon_over_vcan {
         let g = file.gravity.as_ref().unwrap();
         let i = file.inertia.as_ref().unwrap();
         for (what, got, want, tol) in [
-            ("Coulomb", f.coulomb_nm, j.friction.coulomb_nm * scale, 0.1),
+            ("Coulomb", f.coulomb_nm, j.friction.coulomb_nm * scale, 0.02),
             (
                 "viscous",
                 f.viscous_nm_s_per_rad,
                 j.friction.viscous_nm_s_per_rad * scale,
-                0.1,
+                0.03,
             ),
             (
                 "gravity",
                 g.amplitude_motor_nm,
                 j.gravity_model().amplitude_motor_nm * scale,
-                0.05,
+                0.01,
             ),
             (
                 "inertia",
                 i.inertia_kg_m2,
                 j.effective_inertia_kg_m2() * scale,
-                0.1,
+                0.02,
             ),
         ] {
+            eprintln!(
+                "{what}: {got:.6e} vs truth {want:.6e} ({:+.3} %)",
+                (got / want - 1.0) * 100.0
+            );
             assert!(rel(got, want) < tol, "{what}: {got} vs {want}");
         }
         assert!(file.verify.as_ref().unwrap().passed);

@@ -7,8 +7,9 @@ use crate::bus::SimBusMode;
 use std::ops::Bound::{Excluded, Included};
 use std::path::PathBuf;
 
-/// Loop rates the cycle code and its filters are tested at, Hz.
-pub const ALLOWED_LOOP_RATES_HZ: [u32; 4] = [1000, 2000, 4000, 10000];
+/// Loop rates the cycle code and its filters are tested at, Hz. 250 and 500 Hz serve
+/// slow buses and hosts (the vcan suite in a software-emulated VM runs at 250 Hz).
+pub const ALLOWED_LOOP_RATES_HZ: [u32; 6] = [250, 500, 1000, 2000, 4000, 10000];
 /// Largest CPU index a `cpu_set_t` holds (CPU_SETSIZE - 1).
 pub const MAX_CPU_INDEX: i64 = 1023;
 
@@ -87,7 +88,7 @@ pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
                 ConfigError::new(
                     p("loop-rate-hz"),
                     format!(
-                        "{v} Hz is not an allowed loop rate; allowed: 1000, 2000, 4000 or 10000 Hz \
+                        "{v} Hz is not an allowed loop rate; allowed: 250, 500, 1000, 2000, 4000 or 10000 Hz \
                          (the rates the filters and bus-load limits are checked at); pick the nearest"
                     ),
                 )

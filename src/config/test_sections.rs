@@ -66,7 +66,7 @@ fn daemon_rules() {
         "daemon.loop-rate-hz",
         &[
             "1500 Hz is not an allowed loop rate",
-            "1000, 2000, 4000 or 10000",
+            "250, 500, 1000, 2000, 4000 or 10000",
         ],
     );
     assert_eq!(e.line, Some(3));

@@ -117,6 +117,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
                 host_heartbeat_timeout_ms: cfg.safety.drive_watchdog_ms,
                 host_loss_reaction: HostLossReaction::FaultSignal,
                 cycle_period_us: (1e6 / loop_hz).round() as u32,
+                rpdo_timeout_ms: cfg.safety.drive_watchdog_ms,
                 disable_unused_pdos: true,
             });
         }

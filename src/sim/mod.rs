@@ -5,13 +5,16 @@
 //! optionally lags it through a first-order current loop, enforces stiction, quantises
 //! the encoder, and applies an [`Environment`]: the paper's periodic, supporting and
 //! opposing disturbances, a spring-damper wall and an operator's hand. Every period it
-//! returns the [`Truth`] that estimates are judged against.
+//! returns the [`Truth`] that estimates are judged against. [`SimClock`] gives drives
+//! hosted beside a real bus (vcan-sim) their time: the host's, or locked to SYNC.
 
+pub mod clock;
 pub mod drive;
 mod environment;
 mod plant;
 mod rng;
 
+pub use clock::{ClockMode, SimClock};
 pub use environment::{Disturbance, Environment, EnvironmentTorques, Hand, Wall};
 pub use plant::{Plant, PlantConfig, Truth};
 pub use rng::Rng;

@@ -62,6 +62,9 @@ pub struct Truth {
     /// The RTOB's target: disturbance + wall + hand, N*m.
     pub external_nm: f64,
     pub stuck: bool,
+    /// Torque the engaged holding brake reacts, N*m (0 while released): everything
+    /// that would move the joint, so the joint stands still whatever the load.
+    pub brake_nm: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,6 +81,7 @@ pub struct Plant {
     inertia_kg_m2: f64,
     state: State,
     stuck: bool,
+    brake_engaged: bool,
     t_s: f64,
     rng: Rng,
 }
@@ -92,6 +96,7 @@ impl Plant {
                 current: 0.0,
             },
             stuck: true,
+            brake_engaged: false,
             t_s: 0.0,
             rng: Rng::new(config.seed),
             config,
@@ -104,6 +109,25 @@ impl Plant {
 
     pub fn time_s(&self) -> f64 {
         self.t_s
+    }
+
+    /// Engage or release the holding brake. An engaged brake is ideal: it holds any
+    /// load torque (a drive's spring-applied brake is sized to hold the joint), so the
+    /// joint stops at once and stays at its angle; the current still follows its
+    /// reference. On release the joint starts from rest, subject to stiction.
+    pub fn set_brake(&mut self, engaged: bool) {
+        if engaged {
+            self.state.omega = 0.0;
+        }
+        if self.brake_engaged && !engaged {
+            self.stuck = true;
+        }
+        self.brake_engaged = engaged;
+    }
+
+    /// Whether the holding brake is engaged.
+    pub fn brake_engaged(&self) -> bool {
+        self.brake_engaged
     }
 
     /// Encoder reading of the motor angle, rad (floor to whole counts when quantised).
@@ -139,6 +163,11 @@ impl Plant {
         let t0 = self.t_s;
         if self.config.current_lag_s <= 0.0 {
             self.state.current = current_ref_a;
+        }
+        if self.brake_engaged {
+            self.state.current = self.current_after(self.state.current, current_ref_a, h);
+            self.t_s = t0 + h;
+            return;
         }
         if self.stuck {
             let mut s = self.state;
@@ -221,7 +250,10 @@ impl Plant {
         let s = self.state;
         let environment = env.torques(j, self.t_s, s.theta, s.omega);
         let drive = self.driving_torque(&s, self.t_s, env);
-        let (friction_nm, accel) = if self.stuck {
+        let brake_nm = if self.brake_engaged { drive } else { 0.0 };
+        let (friction_nm, accel) = if self.brake_engaged {
+            (0.0, 0.0)
+        } else if self.stuck {
             (drive, 0.0)
         } else {
             let f = self.kinetic_friction_nm(s.omega);
@@ -239,7 +271,8 @@ impl Plant {
             disturbance_nm: nominal.torque_constant_nm_per_a * s.current
                 - nominal.inertia_kg_m2 * accel,
             external_nm: environment.total_nm(),
-            stuck: self.stuck,
+            stuck: self.stuck || self.brake_engaged,
+            brake_nm,
         }
     }
 }
@@ -348,6 +381,38 @@ mod tests {
             &NominalParams::paper_default(),
         );
         assert!((t.current_a - (1.0 - (-1.0f64).exp())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn engaged_brake_holds_against_gravity_and_release_lets_the_joint_fall() {
+        // The paper joint with its 1.5 kg link, horizontal at theta = 0: gravity alone
+        // exceeds stiction, so without the brake it falls within a few ms.
+        let j = JointParams::paper_default();
+        let nominal = NominalParams::paper_default();
+        let env = Environment::default();
+        let mut p = Plant::new(PlantConfig::new(j));
+        p.set_brake(true);
+        let mut t = Truth::default();
+        for _ in 0..500 {
+            t = p.advance(0.0, 1e-3, &env, &nominal);
+        }
+        assert_eq!(
+            (t.theta_rad, t.omega_rad_s, t.accel_rad_s2),
+            (0.0, 0.0, 0.0)
+        );
+        // The brake reacts exactly the gravity torque (nothing else acts).
+        assert_eq!(t.brake_nm, -j.gravity_motor_nm(0.0));
+        assert!(t.brake_nm.abs() > j.friction.static_nm);
+        assert_eq!(t.friction_nm, 0.0);
+        p.set_brake(false);
+        let t = p.advance(0.0, 1e-2, &env, &nominal);
+        assert_eq!(t.brake_nm, 0.0);
+        assert!(t.theta_rad < 0.0 && t.omega_rad_s < 0.0, "{t:?}");
+        // Engaging while moving stops the joint where it is.
+        let theta = t.theta_rad;
+        p.set_brake(true);
+        let t = p.advance(0.0, 1e-3, &env, &nominal);
+        assert_eq!((t.theta_rad, t.omega_rad_s), (theta, 0.0));
     }
 
     #[test]

@@ -4,7 +4,7 @@ use rtobd::drive::cia402::NodeId;
 use rtobd::drive::mit::{MitFlavor, MitLimits};
 use rtobd::model::{JointParams, NominalParams, ParameterVariation};
 use rtobd::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
-use rtobd::sim::{Disturbance, Environment, Hand, PlantConfig, Wall};
+use rtobd::sim::{ClockMode, Disturbance, Environment, Hand, PlantConfig, Wall};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -20,7 +20,27 @@ pub struct SimConfig {
     pub substep_us: f64,
     /// iceoryx2 service for ground truth; empty disables it.
     pub truth_service: String,
+    /// Whose time the plants follow: the host's, or the master's SYNC.
+    pub clock: ClockKind,
+    /// sync-locked: simulated time per SYNC, us; unset: the cycle period the master
+    /// wrote to object 0x1006 of the drives (1000 us while it has written none).
+    pub sync_period_us: Option<u64>,
+    /// sync-locked: host time without a SYNC after which simulated time runs with the
+    /// host's clock (so watchdogs and heartbeats see a silent master), ms.
+    pub free_run_after_ms: u64,
     pub drive: Vec<DriveConfig>,
+}
+
+/// `clock`: see [`rtobd::sim::clock`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockKind {
+    /// The host's monotonic clock (a real drive's time).
+    #[default]
+    Wall,
+    /// Exactly one period per SYNC received: a slow host changes nothing the master's
+    /// estimators see.
+    SyncLocked,
 }
 
 impl Default for SimConfig {
@@ -30,6 +50,9 @@ impl Default for SimConfig {
             step_us: 100,
             substep_us: 10.0,
             truth_service: "vcan-sim/truth".into(),
+            clock: ClockKind::Wall,
+            sync_period_us: None,
+            free_run_after_ms: 500,
             drive: vec![
                 DriveConfig {
                     name: "master".into(),
@@ -82,6 +105,9 @@ pub struct DriveConfig {
     pub current_lag_ms: f64,
     pub initial_angle_rad: f64,
     pub seed: u64,
+    /// CiA 402: a holding brake, engaged outside Operation enabled (default: fitted).
+    /// MIT motors have none.
+    pub holding_brake: Option<bool>,
     pub disturbance: DisturbanceConfig,
     pub wall: Option<WallConfig>,
     pub hand: Option<HandConfig>,
@@ -106,6 +132,7 @@ impl Default for DriveConfig {
             current_lag_ms: 0.0,
             initial_angle_rad: 0.0,
             seed: 1,
+            holding_brake: None,
             disturbance: DisturbanceConfig::default(),
             wall: None,
             hand: None,
@@ -181,6 +208,16 @@ impl SimConfig {
         toml::from_str(text).map_err(|e| anyhow::anyhow!("vcan-sim config: {e}"))
     }
 
+    /// The clock the drives follow (validated by [`Self::build`]).
+    pub fn clock_mode(&self) -> ClockMode {
+        match self.clock {
+            ClockKind::Wall => ClockMode::Wall,
+            ClockKind::SyncLocked => ClockMode::SyncLocked {
+                free_run_after_us: self.free_run_after_ms.saturating_mul(1000),
+            },
+        }
+    }
+
     /// Validate and build the drives.
     pub fn build(&self) -> anyhow::Result<Vec<(String, Box<dyn SimDrive + Send>)>> {
         check(
@@ -198,6 +235,24 @@ impl SimConfig {
             "drive",
             "configure at least one [[drive]]",
         )?;
+        if self.clock == ClockKind::SyncLocked {
+            check(
+                self.drive.iter().any(|d| d.protocol == Protocol::Cia402),
+                "clock",
+                "sync-locked needs a SYNC: configure a CiA 402 drive, or use clock = \"wall\"",
+            )?;
+            check(
+                self.sync_period_us
+                    .is_none_or(|p| (100..=100_000).contains(&p)),
+                "sync-period-us",
+                "must be within 100..=100000 us",
+            )?;
+            check(
+                (10..=60_000).contains(&self.free_run_after_ms),
+                "free-run-after-ms",
+                "must be within 10..=60000 ms",
+            )?;
+        }
         let mut ids = std::collections::HashSet::new();
         let mut out = Vec::new();
         for (i, d) in self.drive.iter().enumerate() {
@@ -301,9 +356,15 @@ impl SimConfig {
                     c.nominal = nominal;
                     c.producer_heartbeat_ms = d.heartbeat_ms;
                     c.watchdog_timeout_us = d.watchdog_ms.map(|ms| (ms * 1000.0) as u64);
+                    c.holding_brake = d.holding_brake.unwrap_or(true);
                     Box::new(SimCia402Drive::new(c).map_err(|e| anyhow::anyhow!("{p}: {e:?}"))?)
                 }
                 Protocol::MitCubemars | Protocol::MitDamiao => {
+                    check(
+                        d.holding_brake != Some(true),
+                        &format!("{p}.holding-brake"),
+                        "the simulated MIT motors have no brake",
+                    )?;
                     let (flavor, limits, default_reply) = if d.protocol == Protocol::MitCubemars {
                         (MitFlavor::CubeMars, MitLimits::AK80_9, 0)
                     } else {
@@ -369,6 +430,51 @@ mod tests {
             .err()
             .unwrap();
         assert!(e.to_string().contains("used twice"), "{e}");
+    }
+
+    #[test]
+    fn sync_locked_clock_needs_a_sync_producer_s_drive_and_sane_times() {
+        let c = SimConfig::from_toml("clock = \"sync-locked\"\n[[drive]]\nnode-id = 3\n").unwrap();
+        assert_eq!(c.build().unwrap().len(), 1);
+        assert_eq!(
+            c.clock_mode(),
+            ClockMode::SyncLocked {
+                free_run_after_us: 500_000
+            }
+        );
+        let e = SimConfig::from_toml(
+            "clock = \"sync-locked\"\n[[drive]]\nprotocol = \"mit-damiao\"\nnode-id = 3\n",
+        )
+        .unwrap()
+        .build()
+        .err()
+        .unwrap();
+        assert!(
+            e.to_string().starts_with("clock: sync-locked needs a SYNC"),
+            "{e}"
+        );
+        let e = SimConfig::from_toml(
+            "clock = \"sync-locked\"\nsync-period-us = 5\n[[drive]]\nnode-id = 3\n",
+        )
+        .unwrap()
+        .build()
+        .err()
+        .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "sync-period-us: must be within 100..=100000 us"
+        );
+        let e = SimConfig::from_toml(
+            "[[drive]]\nprotocol = \"mit-cubemars\"\nnode-id = 3\nholding-brake = true\n",
+        )
+        .unwrap()
+        .build()
+        .err()
+        .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "drive[0].holding-brake: the simulated MIT motors have no brake"
+        );
     }
 
     #[test]

@@ -6,9 +6,11 @@ mod config;
 
 use config::SimConfig;
 use rtobd::bus::{monotonic_now_ns, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
+use rtobd::drive::cia402::nmt::decode_sync;
 use rtobd::ipc::truth::{DriveTruthSample, TruthPublisher, TruthSample, MAX_TRUTH_DRIVES};
 use rtobd::ipc::ServiceNames;
 use rtobd::sim::drive::FrameQueue;
+use rtobd::sim::SimClock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 const USAGE: &str = "\
@@ -23,12 +25,19 @@ parameter variation, encoder quantisation, disturbances, wall and operator hand.
 options:
   --interface IF     SocketCAN interface (default vcan0; any canX works)
   --config FILE      TOML file (keys: interface, step-us, substep-us (plant RK4
-                     step, default 10), truth-service, [[drive]] with
+                     step, default 10), truth-service, clock = wall |
+                     sync-locked (one SYNC period of physics per SYNC received,
+                     whatever the host's speed), sync-period-us (default: the
+                     master's 0x1006), free-run-after-ms (sync-locked: host time
+                     without SYNC after which time follows the host, default
+                     500), [[drive]] with
                      name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
                      reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms,
                      inertia-variation-pct, torque-constant-variation-pct,
                      link-mass-kg, link-com-m, link-offset-rad, quantise-encoder,
-                     current-lag-ms, initial-angle-rad, seed, [drive.disturbance]
+                     current-lag-ms, initial-angle-rad, seed, holding-brake
+                     (CiA 402, default true: engaged outside Operation
+                     enabled), [drive.disturbance]
                      kind/amplitude-nm/frequency-hz, [drive.wall], [drive.hand]).
                      Without a file: two CiA 402 drives, nodes 1 (hand-driven) and 2.
   --step-us N        physics and timer tick in microseconds (default 100)
@@ -46,6 +55,9 @@ Try it with can-utils: `candump vcan0`, and move drive 1 through its state machi
   cansend vcan0 601#2B40600006000000   controlword = shutdown (SDO write 0x6040)
   cansend vcan0 601#4041600000000000   read the statusword (answer on 0x581)
 ";
+
+/// SYNC period under `clock = "sync-locked"` while the master has configured none.
+const DEFAULT_SYNC_PERIOD_US: u64 = 1000;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -115,6 +127,7 @@ fn main() -> anyhow::Result<()> {
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
     let origin = monotonic_now_ns();
+    let mut clock = SimClock::new(cfg.clock_mode(), origin / 1000);
     let step_ns = cfg.step_us * 1000;
     let mut next = origin + step_ns;
     let mut truth = if cfg.truth_service.is_empty() {
@@ -143,7 +156,7 @@ fn main() -> anyhow::Result<()> {
     let mut q = FrameQueue::default();
     // Ready (tests wait for this line): socket open, truth service up.
     eprintln!(
-        "vcan-sim: {} drive(s) on {} ({}), tick {} us",
+        "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
         drives.len(),
         cfg.interface,
         drives
@@ -151,7 +164,8 @@ fn main() -> anyhow::Result<()> {
             .map(|(n, _)| n.as_str())
             .collect::<Vec<_>>()
             .join(", "),
-        cfg.step_us
+        cfg.step_us,
+        cfg.clock
     );
 
     let mut last_print = 0u64;
@@ -164,7 +178,22 @@ fn main() -> anyhow::Result<()> {
         // Frames until the next tick: every drive sees every frame, replies go out at once.
         while let Ok(Some(ev)) = bus.receive(next) {
             if let BusEvent::Frame(rx) = ev {
-                let t_us = rx.timestamp_ns.saturating_sub(origin) / 1000;
+                let host_us = rx.timestamp_ns / 1000;
+                let t_us = if decode_sync(&rx.frame).is_ok() {
+                    let period_us = cfg.sync_period_us.unwrap_or_else(|| {
+                        match drives
+                            .iter()
+                            .map(|(_, d)| d.sync_period_us())
+                            .find(|&p| p > 0)
+                        {
+                            Some(p) => p,
+                            None => DEFAULT_SYNC_PERIOD_US,
+                        }
+                    });
+                    clock.on_sync(host_us, period_us)
+                } else {
+                    clock.at(host_us)
+                };
                 for (_, d) in drives.iter_mut() {
                     q.clear();
                     d.receive(t_us, &rx.frame, &mut q);
@@ -172,7 +201,7 @@ fn main() -> anyhow::Result<()> {
                 }
             }
         }
-        let t_us = monotonic_now_ns().saturating_sub(origin) / 1000;
+        let t_us = clock.at(monotonic_now_ns() / 1000);
         for (_, d) in drives.iter_mut() {
             q.clear();
             d.advance(t_us, &mut q);

@@ -12,6 +12,9 @@ use std::fmt;
 /// COB-ID parameter bit 31: PDO does not exist / is disabled.
 pub const COB_ID_DISABLED: u32 = 0x8000_0000;
 
+/// Communication parameter sub-index of the event timer (TPDO: longest time between
+/// event-driven transmissions; RPDO: the deadline monitoring), u16 ms.
+pub const PDO_EVENT_TIMER_SUB: u8 = 5;
 /// Transmission type 1: synchronous, every SYNC (TPDO sent after / RPDO applied at each SYNC).
 pub const TRANSMISSION_SYNC_EVERY: u8 = 1;
 

@@ -9,7 +9,7 @@ use super::objects::{
 };
 use super::pdo::{
     pdo_config_writes, pdo_disable_write, PdoBits, PdoChannel, PdoConfigBuildError, PdoEntry,
-    PdoMapping, TRANSMISSION_SYNC_EVERY,
+    PdoMapping, PDO_EVENT_TIMER_SUB, TRANSMISSION_SYNC_EVERY,
 };
 use super::sdo::{SdoData, SdoRequest};
 use super::NodeId;
@@ -67,8 +67,12 @@ pub struct CstStartupConfig {
     pub host_heartbeat_timeout_ms: u16,
     /// What the drive does when the host heartbeat is lost (0x6007).
     pub host_loss_reaction: HostLossReaction,
-    /// Communication cycle period (0x1006) = SYNC period, us; must be > 0.
+    /// Communication cycle period (0x1006) = SYNC period, us; must be > 0. A drive
+    /// that monitors SYNC does so from this period.
     pub cycle_period_us: u32,
+    /// RPDO1 deadline (its event timer, 0x1400 sub 5), ms: the drive stops itself when
+    /// no command arrived for this long. 0: not written (left to the drive's default).
+    pub rpdo_timeout_ms: u16,
     /// Also disable RPDO2..4 and TPDO3..4 (COB-ID bit 31) so default mappings do not load
     /// the bus. Drives that lack those objects abort with 0x06020000; then leave it off.
     pub disable_unused_pdos: bool,
@@ -117,7 +121,8 @@ pub const fn consumer_heartbeat_value(node: NodeId, time_ms: u16) -> u32 {
 /// The ordered SDO writes: mode 10 (0x6060), RPDO1 / TPDO1 / TPDO2 mappings with
 /// transmission type 1, (optionally unused PDOs off), producer heartbeat (0x1017),
 /// consumer heartbeat of the host (0x1016:1), host loss reaction (0x6007), cycle
-/// period (0x1006). Every write expects a 0x60 download confirmation.
+/// period (0x1006), RPDO1 deadline (0x1400:5, when set). Every write expects a 0x60
+/// download confirmation.
 pub fn cst_startup_plan(cfg: &CstStartupConfig) -> Result<Vec<SdoRequest>, StartupPlanBuildError> {
     if cfg.producer_heartbeat_ms == 0 {
         return Err(StartupPlanBuildError::ProducerHeartbeatOff);
@@ -183,6 +188,13 @@ pub fn cst_startup_plan(cfg: &CstStartupConfig) -> Result<Vec<SdoRequest>, Start
         0,
         SdoData::from_u32(cfg.cycle_period_us),
     ));
+    if cfg.rpdo_timeout_ms > 0 {
+        w.push(SdoRequest::download(
+            PdoChannel::Rpdo1.comm_index(),
+            PDO_EVENT_TIMER_SUB,
+            SdoData::from_u16(cfg.rpdo_timeout_ms),
+        ));
+    }
     Ok(w)
 }
 
@@ -198,6 +210,7 @@ mod tests {
             host_heartbeat_timeout_ms: 150,
             host_loss_reaction: HostLossReaction::DisableVoltage,
             cycle_period_us: 1000,
+            rpdo_timeout_ms: 0,
             disable_unused_pdos: false,
         }
     }
@@ -260,6 +273,15 @@ mod tests {
             [0x23, 0x06, 0x10, 0x00, 0xE8, 0x03, 0x00, 0x00],
         ];
         assert_eq!(got, expected);
+        // With an RPDO deadline: 0x1400:5 = 12 ms (u16) -> 0C 00, last.
+        let mut c = cfg();
+        c.rpdo_timeout_ms = 12;
+        let plan = cst_startup_plan(&c).unwrap();
+        assert_eq!(plan.len(), expected.len() + 1);
+        assert_eq!(
+            plan.last().unwrap().to_frame(n).raw_data(),
+            [0x2B, 0x00, 0x14, 0x05, 0x0C, 0x00, 0, 0]
+        );
     }
 
     #[test]

@@ -90,12 +90,17 @@ pub struct SimCia402Config {
     pub max_torque_per_mille: u16,
     /// 0x1017 default, ms (0 = no heartbeat until the host configures one).
     pub producer_heartbeat_ms: u16,
-    /// SYNC / RPDO watchdog; `None`: 3 x 0x1006, or 20 ms while 0x1006 is 0.
+    /// SYNC watchdog timeout, once the master has configured SYNC monitoring by writing
+    /// the communication cycle period 0x1006; `None`: 3 x 0x1006. (RPDO deadlines are
+    /// each RPDO's event timer, 0x1400+n sub 5.)
     pub watchdog_timeout_us: Option<u64>,
     /// Longest plant integration call, us (one current-noise draw per call).
     pub max_step_us: u64,
     /// Object 0x1018.
     pub identity: Identity,
+    /// A holding brake, controlled by the power state machine as real drives do:
+    /// engaged outside Operation enabled (and at power-on), released on entering it.
+    pub holding_brake: bool,
 }
 
 impl SimCia402Config {
@@ -120,6 +125,7 @@ impl SimCia402Config {
             watchdog_timeout_us: None,
             max_step_us: 1000,
             identity: Identity::SIM,
+            holding_brake: false,
         }
     }
 }
@@ -133,8 +139,11 @@ mod cause {
     pub const HELD: u8 = 0x10;
 }
 
-/// EMCY error code of a lost SYNC or RPDO (manufacturer byte 0: 1 SYNC, 2 RPDO).
+/// EMCY error code of a lost SYNC (manufacturer byte 0: 1).
 pub const EMCY_COMMUNICATION: u16 = 0x8100;
+/// EMCY error code of an RPDO past its deadline (CiA 301 "RPDO timeout"; manufacturer
+/// byte 0: the RPDO number).
+pub const EMCY_RPDO_TIMEOUT: u16 = 0x8250;
 /// EMCY error code of a lost host heartbeat.
 pub const EMCY_HEARTBEAT: u16 = 0x8130;
 /// EMCY error code of an RPDO shorter than its mapping.
@@ -179,7 +188,10 @@ pub struct SimCia402Drive {
     pending: [Option<PdoValues>; 4],
     tpdo_sync_count: [u8; 4],
     last_sync_us: u64,
-    last_rpdo_us: u64,
+    /// Reception time of each RPDO (or the last entry into Operation enabled), us.
+    rpdo_seen_us: [u64; 4],
+    /// Event-driven TPDOs: when each was last sent, and what it carried.
+    tpdo_sent: [Option<(u64, [u32; crate::drive::cia402::pdo::MAX_PDO_ENTRIES])>; 4],
     next_heartbeat_us: Option<u64>,
     host: Option<HeartbeatConsumer>,
     host_lost: bool,
@@ -213,6 +225,7 @@ impl SimCia402Drive {
             max_torque_per_mille: cfg.max_torque_per_mille,
         });
         let mut plant = Plant::new(cfg.plant);
+        plant.set_brake(cfg.holding_brake);
         // Zero-length advance: the initial truth (gravity, environment) without motion.
         let truth = plant.advance(0.0, 0.0, &cfg.environment, &cfg.nominal);
         let pdo = PdoTable::from_od(&od);
@@ -238,7 +251,8 @@ impl SimCia402Drive {
             pending: [None; 4],
             tpdo_sync_count: [0; 4],
             last_sync_us: 0,
-            last_rpdo_us: 0,
+            rpdo_seen_us: [0; 4],
+            tpdo_sent: [None; 4],
             next_heartbeat_us: None,
             host: None,
             host_lost: false,
@@ -292,17 +306,23 @@ impl SimCia402Drive {
             .map(|e| e.value)
     }
 
-    /// The watchdog timeout in force, us.
-    pub fn watchdog_timeout_us(&self) -> u64 {
-        self.cfg.watchdog_timeout_us.unwrap_or_else(|| {
-            match u64::from(
-                self.od
-                    .get(crate::drive::cia402::objects::COMM_CYCLE_PERIOD, 0),
-            ) {
-                0 => 20_000,
-                p => p.saturating_mul(3),
-            }
-        })
+    /// The SYNC watchdog timeout in force, us; `None` while the master has not
+    /// configured SYNC monitoring (0x1006 = 0).
+    pub fn sync_timeout_us(&self) -> Option<u64> {
+        match u64::from(
+            self.od
+                .get(crate::drive::cia402::objects::COMM_CYCLE_PERIOD, 0),
+        ) {
+            0 => None,
+            p => Some(self.cfg.watchdog_timeout_us.unwrap_or(p.saturating_mul(3))),
+        }
+    }
+
+    /// RPDO `ch`'s deadline (its event timer), us; `None` when not monitored (invalid
+    /// PDO or event timer 0).
+    pub fn rpdo_timeout_us(&self, ch: usize) -> Option<u64> {
+        let slot = self.pdo.rpdo.get(ch)?;
+        (slot.valid && slot.event_timer_ms > 0).then(|| u64::from(slot.event_timer_ms) * 1000)
     }
 
     /// The plant.
@@ -373,6 +393,7 @@ impl SimCia402Drive {
             self.integrate(target - self.now_us);
             self.now_us = target;
             self.time_checks(out);
+            self.send_event_tpdos(out);
         }
     }
 
@@ -446,10 +467,18 @@ impl SimDrive for SimCia402Drive {
         } else {
             self.observe_host(frame, out);
         }
+        self.send_event_tpdos(out);
     }
 
     fn advance(&mut self, now_us: u64, out: &mut FrameQueue) {
         self.step_to(now_us, out);
+    }
+
+    fn sync_period_us(&self) -> u64 {
+        u64::from(
+            self.od
+                .get(crate::drive::cia402::objects::COMM_CYCLE_PERIOD, 0),
+        )
     }
 
     fn truth(&self) -> DriveTruth {

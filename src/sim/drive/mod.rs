@@ -134,6 +134,12 @@ pub trait SimDrive {
     /// Ground truth and drive state.
     fn truth(&self) -> DriveTruth;
 
+    /// The SYNC period the master configured (object 0x1006), us; 0 when none (or when
+    /// the protocol has no SYNC).
+    fn sync_period_us(&self) -> u64 {
+        0
+    }
+
     /// Latch a drive fault with this error code (tests: over-current 0x2310 etc.); a drive
     /// that cannot fault ignores it.
     fn inject_fault(&mut self, _error_code: u16, _out: &mut FrameQueue) {}

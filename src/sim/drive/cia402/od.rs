@@ -14,6 +14,18 @@ use crate::drive::cia402::NodeId;
 
 /// 0x1000 device type.
 pub const DEVICE_TYPE: u16 = 0x1000;
+/// 0x1005 COB-ID SYNC (the drive consumes SYNC on 0x80).
+pub const COB_ID_SYNC: u16 = 0x1005;
+/// 0x1014 COB-ID EMCY (0x80 + node id).
+pub const COB_ID_EMCY: u16 = 0x1014;
+/// 0x1200 SDO server parameter.
+pub const SDO_SERVER: u16 = 0x1200;
+/// 0x60B2 torque offset, i16 per mille of rated torque, added to the target torque.
+pub const TORQUE_OFFSET: u16 = 0x60B2;
+/// 0x6502 supported drive modes, u32 bit field.
+pub const SUPPORTED_DRIVE_MODES: u16 = 0x6502;
+/// 0x6502 bit 9: cyclic synchronous torque mode, the only mode this drive has.
+pub const SUPPORTS_CST: u32 = 1 << 9;
 /// 0x1001 error register.
 pub const ERROR_REGISTER: u16 = 0x1001;
 /// 0x1018 identity.
@@ -28,6 +40,68 @@ pub const MAX_TORQUE: u16 = 0x6072;
 pub const DEVICE_TYPE_SERVO: u32 = 0x0002_0192;
 /// Mapping entries per PDO (8 x 8 bits).
 pub const MAPPING_SLOTS: u8 = 8;
+
+/// A PDO's power-on configuration (COB-ID = function code + node id).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DefaultPdo {
+    pub rx: bool,
+    pub function_code: u32,
+    pub valid: bool,
+    pub transmission: u8,
+    /// Mapping values, `index << 16 | subindex << 8 | bits`.
+    pub entries: &'static [u32],
+}
+
+const fn pdo(
+    rx: bool,
+    function_code: u32,
+    valid: bool,
+    transmission: u8,
+    entries: &'static [u32],
+) -> DefaultPdo {
+    DefaultPdo {
+        rx,
+        function_code,
+        valid,
+        transmission,
+        entries,
+    }
+}
+
+/// RPDO1..4 then TPDO1..4 at power-on (see [`ObjectDictionary::new`]).
+pub const DEFAULT_PDOS: [DefaultPdo; 8] = [
+    pdo(true, 0x200, true, 255, &[0x6040_0010, 0x6071_0010]),
+    pdo(true, 0x300, true, 255, &[0x6040_0010, 0x6060_0008]),
+    pdo(true, 0x400, false, 255, &[]),
+    pdo(true, 0x500, false, 255, &[]),
+    pdo(false, 0x180, true, 255, &[0x6041_0010, 0x6061_0008]),
+    pdo(false, 0x280, true, 1, &[0x6064_0020, 0x6077_0010]),
+    pdo(false, 0x380, false, 1, &[]),
+    pdo(false, 0x480, false, 1, &[]),
+];
+
+const RPDO_NAMES: [[&str; 2]; 4] = [
+    ["RPDO1 communication parameter", "RPDO1 mapping parameter"],
+    ["RPDO2 communication parameter", "RPDO2 mapping parameter"],
+    ["RPDO3 communication parameter", "RPDO3 mapping parameter"],
+    ["RPDO4 communication parameter", "RPDO4 mapping parameter"],
+];
+const TPDO_NAMES: [[&str; 2]; 4] = [
+    ["TPDO1 communication parameter", "TPDO1 mapping parameter"],
+    ["TPDO2 communication parameter", "TPDO2 mapping parameter"],
+    ["TPDO3 communication parameter", "TPDO3 mapping parameter"],
+    ["TPDO4 communication parameter", "TPDO4 mapping parameter"],
+];
+const MAPPING_ENTRY_NAMES: [&str; 8] = [
+    "Mapping entry 1",
+    "Mapping entry 2",
+    "Mapping entry 3",
+    "Mapping entry 4",
+    "Mapping entry 5",
+    "Mapping entry 6",
+    "Mapping entry 7",
+    "Mapping entry 8",
+];
 
 /// Data type of an entry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,6 +167,8 @@ pub enum Access {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Entry {
     pub addr: ObjectAddr,
+    /// Parameter name (the EDS's `ParameterName`; for sub 0 of a record, the record's).
+    pub name: &'static str,
     pub ty: ObjType,
     pub access: Access,
     pub rx: bool,
@@ -120,9 +196,19 @@ pub struct ObjectDictionary {
 struct Builder(Vec<Entry>);
 
 impl Builder {
-    fn add(&mut self, index: u16, sub: u8, ty: ObjType, access: Access, value: u32) -> &mut Self {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        index: u16,
+        sub: u8,
+        name: &'static str,
+        ty: ObjType,
+        access: Access,
+        value: u32,
+    ) -> &mut Self {
         self.0.push(Entry {
             addr: ObjectAddr::new(index, sub),
+            name,
             ty,
             access,
             rx: false,
@@ -144,65 +230,193 @@ impl Builder {
 }
 
 impl ObjectDictionary {
-    /// The table with its power-on defaults: PDOs in the predefined connection set with
-    /// empty mappings (the host configures them), transmission type 1 (every SYNC).
+    /// The table with its power-on defaults. The objects are those CiA 301 makes
+    /// mandatory (device type, error register, identity, producer heartbeat) or
+    /// conditional on what the drive does (SYNC and EMCY COB-IDs, SDO server, PDOs), and
+    /// those CiA 402 makes mandatory for a drive with cyclic synchronous torque (error
+    /// code, controlword, statusword, modes of operation and its display, supported drive
+    /// modes, target torque, torque actual, rated torque), plus what a torque master
+    /// reads or maps (position, velocity, max torque, torque offset, quick stop and
+    /// abort connection option codes).
+    ///
+    /// Default PDO mapping ([`DEFAULT_PDOS`]): RPDO1 controlword + target torque and
+    /// RPDO2 controlword + modes of operation, both acting on reception (type 255);
+    /// TPDO1 statusword + modes of operation display, sent on change (type 255);
+    /// TPDO2 position + torque actual at every SYNC (type 1). RPDO3/4 and TPDO3/4 are
+    /// disabled and empty. No event timers: nothing is supervised until the master
+    /// configures it.
     pub fn new(d: &OdDefaults) -> Self {
         use Access::{Ro, Rw, Wo};
         use ObjType::{I16, I32, I8, U16, U32, U8};
         let n = u32::from(d.node.get());
-        let mut b = Builder(Vec::with_capacity(128));
-        b.add(DEVICE_TYPE, 0, U32, Ro, DEVICE_TYPE_SERVO);
-        b.add(ERROR_REGISTER, 0, U8, Ro, 0).map(false, true);
-        b.add(COMM_CYCLE_PERIOD, 0, U32, Rw, 0);
-        b.add(CONSUMER_HEARTBEAT_TIME, 0, U8, Ro, 1);
-        b.add(CONSUMER_HEARTBEAT_TIME, 1, U32, Rw, 0);
+        let mut b = Builder(Vec::with_capacity(160));
+        b.add(DEVICE_TYPE, 0, "Device type", U32, Ro, DEVICE_TYPE_SERVO);
+        b.add(ERROR_REGISTER, 0, "Error register", U8, Ro, 0)
+            .map(false, true);
+        b.add(COB_ID_SYNC, 0, "COB-ID SYNC", U32, Ro, 0x80);
+        b.add(
+            COMM_CYCLE_PERIOD,
+            0,
+            "Communication cycle period",
+            U32,
+            Rw,
+            0,
+        );
+        b.add(COB_ID_EMCY, 0, "COB-ID EMCY", U32, Ro, 0x80 + n);
+        b.add(
+            CONSUMER_HEARTBEAT_TIME,
+            0,
+            "Consumer heartbeat time",
+            U8,
+            Ro,
+            1,
+        );
+        b.add(
+            CONSUMER_HEARTBEAT_TIME,
+            1,
+            "Consumer heartbeat time 1",
+            U32,
+            Rw,
+            0,
+        );
         b.add(
             PRODUCER_HEARTBEAT_TIME,
             0,
+            "Producer heartbeat time",
             U16,
             Rw,
             u32::from(d.producer_heartbeat_ms),
         );
-        b.add(IDENTITY, 0, U8, Ro, 4);
-        for (sub, v) in (1u8..).zip(d.identity) {
-            b.add(IDENTITY, sub, U32, Ro, v);
+        b.add(IDENTITY, 0, "Identity object", U8, Ro, 4);
+        for ((sub, v), name) in (1u8..).zip(d.identity).zip([
+            "Vendor-ID",
+            "Product code",
+            "Revision number",
+            "Serial number",
+        ]) {
+            b.add(IDENTITY, sub, name, U32, Ro, v);
         }
-        // Predefined connection set: RPDOn 0x200/0x300/0x400/0x500 + node, TPDOn 0x180.. .
-        for (base, fc) in [(RPDO_COMM_BASE, 0x200u32), (TPDO_COMM_BASE, 0x180u32)] {
-            for k in 0..4u16 {
-                let cob = fc + 0x100 * u32::from(k) + n;
-                b.add(base + k, 0, U8, Ro, 2);
-                b.add(base + k, 1, U32, Rw, cob | COB_ID_DISABLED);
-                b.add(base + k, 2, U8, Rw, 1);
+        b.add(SDO_SERVER, 0, "SDO server parameter", U8, Ro, 2);
+        b.add(SDO_SERVER, 1, "COB-ID client to server", U32, Ro, 0x600 + n);
+        b.add(SDO_SERVER, 2, "COB-ID server to client", U32, Ro, 0x580 + n);
+        for (i, p) in DEFAULT_PDOS.iter().enumerate() {
+            let k = (i % 4) as u16;
+            let (comm, map) = if p.rx {
+                (RPDO_COMM_BASE + k, RPDO_MAPPING_BASE + k)
+            } else {
+                (TPDO_COMM_BASE + k, TPDO_MAPPING_BASE + k)
+            };
+            let cob = (p.function_code + n) | if p.valid { 0 } else { COB_ID_DISABLED };
+            let names = if p.rx {
+                RPDO_NAMES[k as usize]
+            } else {
+                TPDO_NAMES[k as usize]
+            };
+            b.add(comm, 0, names[0], U8, Ro, if p.rx { 5 } else { 6 });
+            b.add(comm, 1, "COB-ID", U32, Rw, cob);
+            b.add(
+                comm,
+                2,
+                "Transmission type",
+                U8,
+                Rw,
+                u32::from(p.transmission),
+            );
+            b.add(comm, 3, "Inhibit time", U16, Rw, 0);
+            b.add(comm, 5, "Event timer", U16, Rw, 0);
+            if !p.rx {
+                b.add(comm, 6, "SYNC start value", U8, Rw, 0);
+            }
+            b.add(map, 0, names[1], U8, Rw, p.entries.len() as u32);
+            for sub in 1..=MAPPING_SLOTS {
+                let v = p.entries.get(usize::from(sub) - 1).copied().unwrap_or(0);
+                b.add(
+                    map,
+                    sub,
+                    MAPPING_ENTRY_NAMES[usize::from(sub) - 1],
+                    U32,
+                    Rw,
+                    v,
+                );
             }
         }
-        for base in [RPDO_MAPPING_BASE, TPDO_MAPPING_BASE] {
-            for k in 0..4u16 {
-                b.add(base + k, 0, U8, Rw, 0);
-                for sub in 1..=MAPPING_SLOTS {
-                    b.add(base + k, sub, U32, Rw, 0);
-                }
-            }
-        }
-        b.add(FAULT_INJECTION, 0, U16, Wo, 0);
-        b.add(ABORT_CONNECTION_OPTION, 0, I16, Rw, 1);
-        b.add(ERROR_CODE, 0, U16, Ro, 0).map(false, true);
-        b.add(CONTROLWORD, 0, U16, Rw, 0).map(true, true);
-        b.add(STATUSWORD, 0, U16, Ro, 0).map(false, true);
-        b.add(QUICK_STOP_OPTION, 0, I16, Rw, 2);
-        b.add(MODES_OF_OPERATION, 0, I8, Rw, 0).map(true, true);
-        b.add(MODES_OF_OPERATION_DISPLAY, 0, I8, Ro, 0)
+        b.add(
+            FAULT_INJECTION,
+            0,
+            "Simulated fault (error code)",
+            U16,
+            Wo,
+            0,
+        );
+        b.add(
+            ABORT_CONNECTION_OPTION,
+            0,
+            "Abort connection option code",
+            I16,
+            Rw,
+            1,
+        );
+        b.add(ERROR_CODE, 0, "Error code", U16, Ro, 0)
             .map(false, true);
-        b.add(POSITION_ACTUAL, 0, I32, Ro, 0).map(false, true);
-        b.add(VELOCITY_ACTUAL, 0, I32, Ro, 0).map(false, true);
-        b.add(TARGET_TORQUE, 0, I16, Rw, 0).map(true, true);
-        b.add(MAX_TORQUE, 0, U16, Rw, u32::from(d.max_torque_per_mille))
+        b.add(CONTROLWORD, 0, "Controlword", U16, Rw, 0)
             .map(true, true);
-        b.add(RATED_TORQUE, 0, U32, Rw, d.rated_torque_mnm);
-        b.add(TORQUE_ACTUAL, 0, I16, Ro, 0).map(false, true);
+        b.add(STATUSWORD, 0, "Statusword", U16, Ro, 0)
+            .map(false, true);
+        b.add(QUICK_STOP_OPTION, 0, "Quick stop option code", I16, Rw, 2);
+        b.add(MODES_OF_OPERATION, 0, "Modes of operation", I8, Rw, 0)
+            .map(true, true);
+        b.add(
+            MODES_OF_OPERATION_DISPLAY,
+            0,
+            "Modes of operation display",
+            I8,
+            Ro,
+            0,
+        )
+        .map(false, true);
+        b.add(POSITION_ACTUAL, 0, "Position actual value", I32, Ro, 0)
+            .map(false, true);
+        b.add(VELOCITY_ACTUAL, 0, "Velocity actual value", I32, Ro, 0)
+            .map(false, true);
+        b.add(TARGET_TORQUE, 0, "Target torque", I16, Rw, 0)
+            .map(true, true);
+        b.add(
+            MAX_TORQUE,
+            0,
+            "Max torque",
+            U16,
+            Rw,
+            u32::from(d.max_torque_per_mille),
+        )
+        .map(true, true);
+        b.add(
+            RATED_TORQUE,
+            0,
+            "Motor rated torque",
+            U32,
+            Rw,
+            d.rated_torque_mnm,
+        );
+        b.add(TORQUE_ACTUAL, 0, "Torque actual value", I16, Ro, 0)
+            .map(false, true);
+        b.add(TORQUE_OFFSET, 0, "Torque offset", I16, Rw, 0)
+            .map(true, true);
+        b.add(
+            SUPPORTED_DRIVE_MODES,
+            0,
+            "Supported drive modes",
+            U32,
+            Ro,
+            SUPPORTS_CST,
+        );
         let mut entries = b.0;
         entries.sort_by_key(|e| e.addr);
         Self { entries }
+    }
+
+    /// Every entry, by index and subindex.
+    pub fn entries(&self) -> &[Entry] {
+        &self.entries
     }
 
     fn position(&self, addr: ObjectAddr) -> Result<usize, SdoAbortCode> {
@@ -280,10 +494,42 @@ mod tests {
             od.entry(ObjectAddr::new(0x6042, 0)),
             Err(SdoAbortCode::NO_OBJECT)
         );
-        // predefined connection set for node 5, disabled until configured
-        assert_eq!(od.get(0x1400, 1), 0x8000_0205);
+        // predefined connection set for node 5: RPDO1/2 and TPDO1/2 valid with their
+        // default mappings, the others disabled and empty
+        assert_eq!(od.get(0x1400, 1), 0x0000_0205);
+        assert_eq!((od.get(0x1400, 2), od.get(0x1401, 2)), (255, 255));
+        assert_eq!((od.get(0x1600, 0), od.get(0x1600, 2)), (2, 0x6071_0010));
+        assert_eq!(
+            (od.get(0x1601, 1), od.get(0x1601, 2)),
+            (0x6040_0010, 0x6060_0008)
+        );
+        assert_eq!((od.get(0x1402, 1), od.get(0x1602, 0)), (0x8000_0405, 0));
+        assert_eq!((od.get(0x1800, 1), od.get(0x1800, 2)), (0x185, 255));
+        assert_eq!(
+            (od.get(0x1A00, 1), od.get(0x1A00, 2)),
+            (0x6041_0010, 0x6061_0008)
+        );
+        assert_eq!((od.get(0x1801, 1), od.get(0x1801, 2)), (0x285, 1));
+        assert_eq!(
+            (od.get(0x1A01, 1), od.get(0x1A01, 2)),
+            (0x6064_0020, 0x6077_0010)
+        );
         assert_eq!(od.get(0x1803, 1), 0x8000_0485);
+        // no event timers: nothing supervised, no periodic TPDO
+        assert!((0x1400..=0x1403)
+            .chain(0x1800..=0x1803)
+            .all(|i| od.get(i, 5) == 0));
+        // sub 0 = highest sub-index; sub 4 (reserved) absent
+        assert_eq!((od.get(0x1400, 0), od.get(0x1800, 0)), (5, 6));
+        assert_eq!(
+            od.entry(ObjectAddr::new(0x1800, 4)),
+            Err(SdoAbortCode::NO_SUBINDEX)
+        );
         assert_eq!(od.get(0x1018, 4), 4);
+        // CiA 301 conditional objects and CiA 402 mandatory ones
+        assert_eq!((od.get(0x1005, 0), od.get(0x1014, 0)), (0x80, 0x85));
+        assert_eq!((od.get(0x1200, 1), od.get(0x1200, 2)), (0x605, 0x585));
+        assert_eq!(od.get(0x6502, 0), 0x200, "cst only");
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! PDO side of the simulated drive: the PDO configuration as read from the object
-//! dictionary, RPDO reception, and SYNC (actuate synchronous RPDOs, then send TPDOs).
+//! dictionary, RPDO reception, SYNC (actuate synchronous RPDOs, then send TPDOs), and
+//! event-driven TPDOs (types 254 / 255: sent when a mapped value changes, no sooner
+//! than the inhibit time after the last one, and when the event timer expires).
 
 use super::od::ObjectDictionary;
 use super::{SimCia402Drive, EMCY_PDO_LENGTH, EMCY_PDO_TOO_LONG};
@@ -35,8 +37,22 @@ pub struct PdoSlot {
     /// COB-ID bit 31 clear.
     pub valid: bool,
     pub transmission: u8,
+    /// Sub 3: shortest time between two event-driven TPDOs, 100 us units.
+    pub inhibit_100us: u16,
+    /// Sub 5: TPDO, longest time between two event-driven TPDOs; RPDO, the deadline
+    /// within which the next one must arrive (0: off), ms.
+    pub event_timer_ms: u16,
     /// `None` if the mapping object holds an unusable mapping.
     pub mapping: Option<PdoMapping>,
+}
+
+impl PdoSlot {
+    /// A valid TPDO sent on events (transmission type 254 or 255).
+    fn event_driven(&self) -> Option<PdoMapping> {
+        (self.valid && self.transmission >= 254)
+            .then_some(self.mapping)
+            .flatten()
+    }
 }
 
 /// All eight PDOs, rebuilt from the object dictionary after every PDO parameter write.
@@ -65,6 +81,8 @@ fn slot(od: &ObjectDictionary, ch: PdoChannel) -> PdoSlot {
         cob_id: cob & 0x7FF,
         valid: cob & COB_ID_DISABLED == 0,
         transmission: od.get(ch.comm_index(), 2) as u8,
+        inhibit_100us: od.get(ch.comm_index(), 3) as u16,
+        event_timer_ms: od.get(ch.comm_index(), 5) as u16,
         mapping: mapping_from_od(od, ch.mapping_index()),
     }
 }
@@ -127,13 +145,75 @@ impl SimCia402Drive {
             return;
         }
         *count = 0;
+        let values = self.mapped_values(&map);
+        if let Ok(f) = map.encode(slot.cob_id, &values[..map.entries().len()]) {
+            out.push(f);
+        }
+    }
+
+    /// The current values of `map`'s objects (live values refreshed by the caller).
+    fn mapped_values(&self, map: &PdoMapping) -> [u32; MAX_PDO_ENTRIES] {
         let mut values = [0u32; MAX_PDO_ENTRIES];
         for (v, e) in values.iter_mut().zip(map.entries()) {
             *v = self.od.get(e.addr.index, e.addr.subindex) & e.bits.mask();
         }
-        if let Ok(f) = map.encode(slot.cob_id, &values[..map.entries().len()]) {
-            out.push(f);
+        values
+    }
+
+    /// Send the event-driven TPDOs that are due (operational only): a mapped value
+    /// changed since the last one and the inhibit time has passed, or the event timer
+    /// expired. The first one after entering Operational is always due.
+    pub(super) fn send_event_tpdos(&mut self, out: &mut FrameQueue) {
+        if self.nmt != NmtState::Operational
+            || !self.pdo.tpdo.iter().any(|s| s.event_driven().is_some())
+        {
+            return;
         }
+        self.refresh_live();
+        let now = self.now_us;
+        for ch in 0..TPDOS.len() {
+            let (Some(slot), Some(sent)) = (self.pdo.tpdo.get(ch), self.tpdo_sent.get(ch)) else {
+                continue;
+            };
+            let Some(map) = slot.event_driven() else {
+                continue;
+            };
+            let values = self.mapped_values(&map);
+            let due = match *sent {
+                None => true,
+                Some((at, last)) => {
+                    let changed = last != values && now >= at + u64::from(slot.inhibit_100us) * 100;
+                    let timer = slot.event_timer_ms > 0
+                        && now >= at + u64::from(slot.event_timer_ms) * 1000;
+                    changed || timer
+                }
+            };
+            if !due {
+                continue;
+            }
+            if let Ok(f) = map.encode(slot.cob_id, &values[..map.entries().len()]) {
+                out.push(f);
+            }
+            self.tpdo_sent[ch] = Some((now, values));
+        }
+    }
+
+    /// When an event-driven TPDO's event timer next expires (value changes are found
+    /// when they happen, at a frame or a time step).
+    pub(super) fn next_event_tpdo_us(&self) -> Option<u64> {
+        if self.nmt != NmtState::Operational {
+            return None;
+        }
+        self.pdo
+            .tpdo
+            .iter()
+            .zip(&self.tpdo_sent)
+            .filter_map(|(slot, sent)| {
+                slot.event_driven()?;
+                let (at, _) = (*sent)?;
+                (slot.event_timer_ms > 0).then(|| at + u64::from(slot.event_timer_ms) * 1000)
+            })
+            .min()
     }
 
     /// An RPDO in operational: length must match its mapping (else EMCY 0x8210 / 0x8220
@@ -158,7 +238,9 @@ impl SimCia402Drive {
         let Ok(values) = map.decode(slot.cob_id, frame) else {
             return;
         };
-        self.last_rpdo_us = self.now_us;
+        if let Some(seen) = self.rpdo_seen_us.get_mut(ch) {
+            *seen = self.now_us;
+        }
         if slot.transmission <= 240 {
             if let Some(p) = self.pending.get_mut(ch) {
                 *p = Some(values);

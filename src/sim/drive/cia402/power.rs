@@ -35,7 +35,7 @@ impl SimCia402Drive {
         self.booted = true;
         self.now_us = now_us;
         self.last_sync_us = now_us;
-        self.last_rpdo_us = now_us;
+        self.rpdo_seen_us = [now_us; 4];
         self.state = drive_event(self.state, DriveEvent::InitDone, 0);
         self.boot(out);
         if let Some(code) = self.held_fault {
@@ -62,6 +62,8 @@ impl SimCia402Drive {
             NmtCommand::Start => {
                 if self.nmt != NmtState::Operational {
                     self.tpdo_sync_count = [0; 4];
+                    // Event-driven TPDOs are sent once on entering Operational.
+                    self.tpdo_sent = [None; 4];
                 }
                 self.nmt = NmtState::Operational;
             }
@@ -119,19 +121,23 @@ impl SimCia402Drive {
         if next == PowerState::OperationEnabled && self.state != PowerState::OperationEnabled {
             // Arm the watchdog from now: entering Operation enabled is a fresh start.
             self.last_sync_us = self.now_us;
-            self.last_rpdo_us = self.now_us;
+            self.rpdo_seen_us = [self.now_us; 4];
             self.watchdog_tripped = false;
         }
         self.state = next;
         self.update_applied();
     }
 
-    /// Recompute the torque the power stage applies. Outside Operation enabled the target
-    /// torque is held at 0, so re-enabling never applies a torque set before.
+    /// Recompute the torque the power stage applies, and the holding brake. Outside
+    /// Operation enabled the target torque is held at 0, so re-enabling never applies a
+    /// torque set before, and the brake (if fitted) is engaged.
     pub(super) fn update_applied(&mut self) {
         let enabled = self.state == PowerState::OperationEnabled;
         if !enabled {
             self.od.set(TARGET_TORQUE, 0, 0);
+        }
+        if self.cfg.holding_brake {
+            self.plant.set_brake(!enabled);
         }
         let target = self.od.get(TARGET_TORQUE, 0) as u16 as i16;
         let max = self.od.get(MAX_TORQUE, 0).min(i16::MAX as u32) as i16;
@@ -176,10 +182,8 @@ impl SimCia402Drive {
 
     pub(super) fn fault_cause_gone(&self) -> bool {
         let c = self.fault_causes;
-        let timeout = self.watchdog_timeout_us();
-        let comm_ok = self.now_us.saturating_sub(self.last_sync_us) <= timeout
-            && self.now_us.saturating_sub(self.last_rpdo_us) <= timeout;
-        (c & (cause::SYNC | cause::RPDO) == 0 || comm_ok)
+        (c & cause::SYNC == 0 || !self.sync_missing())
+            && (c & cause::RPDO == 0 || self.rpdo_missing().is_none())
             && (c & cause::HEARTBEAT == 0 || !self.host_lost)
             && (c & cause::HELD == 0 || self.held_fault.is_none())
     }

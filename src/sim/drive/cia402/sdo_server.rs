@@ -165,6 +165,8 @@ impl SimCia402Drive {
                     let t = raw as u8;
                     t <= 240 || t >= if rx { 254 } else { 252 }
                 }
+                // CiA 301: the inhibit time may only change while the PDO is invalid.
+                3 if slot.valid => return Err(SdoAbortCode::UNSUPPORTED_ACCESS),
                 _ => true,
             };
             return if ok {

@@ -1,7 +1,17 @@
-//! Time-driven behaviour of the simulated drive: the SYNC / RPDO watchdog, the host
-//! heartbeat consumer with its 0x6007 reaction, and the heartbeat producer.
+//! Time-driven behaviour of the simulated drive: the SYNC watchdog and the RPDO
+//! deadlines, the host heartbeat consumer with its 0x6007 reaction, and the heartbeat
+//! producer.
+//!
+//! As on real drives, nothing is supervised until the master asks for it: SYNC loss
+//! once it has written the communication cycle period 0x1006 (timeout 3 periods, or
+//! the configured one), an RPDO's loss once it has set that RPDO's event timer (sub 5,
+//! its deadline), the host once it has written 0x1016. A master that commands through
+//! SDO alone is therefore never cut off; rtobd configures all three.
 
-use super::{cause, error_register_for, SimCia402Drive, EMCY_COMMUNICATION, EMCY_HEARTBEAT};
+use super::{
+    cause, error_register_for, SimCia402Drive, EMCY_COMMUNICATION, EMCY_HEARTBEAT,
+    EMCY_RPDO_TIMEOUT,
+};
 use crate::drive::cia402::heartbeat::{encode_heartbeat, HeartbeatConsumer, HeartbeatStatus};
 use crate::drive::cia402::objects::{
     ABORT_CONNECTION_OPTION, CONSUMER_HEARTBEAT_TIME, PRODUCER_HEARTBEAT_TIME,
@@ -45,17 +55,59 @@ impl SimCia402Drive {
         }
     }
 
+    /// The instant the SYNC watchdog fires (first microsecond past its timeout), if it
+    /// is armed: Operation enabled and 0x1006 set.
+    fn sync_deadline_us(&self) -> Option<u64> {
+        let timeout = self.sync_timeout_us()?;
+        (self.state == PowerState::OperationEnabled)
+            .then(|| self.last_sync_us.saturating_add(timeout).saturating_add(1))
+    }
+
+    /// The earliest instant a monitored RPDO's deadline expires, in Operation enabled.
+    fn rpdo_deadline_us(&self) -> Option<u64> {
+        if self.state != PowerState::OperationEnabled {
+            return None;
+        }
+        (0..self.rpdo_seen_us.len())
+            .filter_map(|ch| {
+                let timeout = self.rpdo_timeout_us(ch)?;
+                Some(
+                    self.rpdo_seen_us[ch]
+                        .saturating_add(timeout)
+                        .saturating_add(1),
+                )
+            })
+            .min()
+    }
+
+    /// SYNC monitoring is configured and the last SYNC is older than its timeout.
+    pub(super) fn sync_missing(&self) -> bool {
+        self.sync_timeout_us()
+            .is_some_and(|t| self.now_us > self.last_sync_us.saturating_add(t))
+    }
+
+    /// The first monitored RPDO (0..=3) older than its deadline, if any.
+    pub(super) fn rpdo_missing(&self) -> Option<usize> {
+        (0..self.rpdo_seen_us.len()).find(|&ch| {
+            self.rpdo_timeout_us(ch)
+                .is_some_and(|t| self.now_us > self.rpdo_seen_us[ch].saturating_add(t))
+        })
+    }
+
     /// The next instant something time-driven happens: a watchdog or host-heartbeat
-    /// deadline (first microsecond past the timeout) or a heartbeat to send.
+    /// deadline (first microsecond past the timeout), an event-driven TPDO's event
+    /// timer, or a heartbeat to send.
     pub(super) fn next_event_us(&self) -> Option<u64> {
         let mut next: Option<u64> = None;
         let mut consider = |t: u64| next = Some(next.map_or(t, |n| n.min(t)));
-        if self.state == PowerState::OperationEnabled {
-            let last = self.last_sync_us.min(self.last_rpdo_us);
-            consider(
-                last.saturating_add(self.watchdog_timeout_us())
-                    .saturating_add(1),
-            );
+        if let Some(t) = self.sync_deadline_us() {
+            consider(t);
+        }
+        if let Some(t) = self.rpdo_deadline_us() {
+            consider(t);
+        }
+        if let Some(t) = self.next_event_tpdo_us() {
+            consider(t);
         }
         if let (Some(c), false) = (self.host, self.host_lost) {
             if let Some(seen) = c.last_seen_us() {
@@ -75,11 +127,12 @@ impl SimCia402Drive {
     pub(super) fn time_checks(&mut self, out: &mut FrameQueue) {
         let now = self.now_us;
         if self.state == PowerState::OperationEnabled {
-            let timeout = self.watchdog_timeout_us();
-            if now.saturating_sub(self.last_sync_us) > timeout {
+            if self.sync_missing() {
                 self.raise_fault(EMCY_COMMUNICATION, cause::SYNC, [1, 0, 0, 0, 0], out);
-            } else if now.saturating_sub(self.last_rpdo_us) > timeout {
-                self.raise_fault(EMCY_COMMUNICATION, cause::RPDO, [2, 0, 0, 0, 0], out);
+            } else if let Some(ch) = self.rpdo_missing() {
+                // Manufacturer byte 0: the RPDO number.
+                let n = ch as u8 + 1;
+                self.raise_fault(EMCY_RPDO_TIMEOUT, cause::RPDO, [n, 0, 0, 0, 0], out);
             }
         }
         if let Some(c) = self.host {

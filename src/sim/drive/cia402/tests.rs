@@ -156,6 +156,7 @@ impl Rig {
             host_heartbeat_timeout_ms: 150,
             host_loss_reaction: reaction,
             cycle_period_us: 1000,
+            rpdo_timeout_ms: 5,
             disable_unused_pdos: true,
         })
         .unwrap();
@@ -333,7 +334,7 @@ fn watchdog_trips_on_lost_sync_and_rpdo_and_removes_torque_on_time() {
     r.emcys.clear();
     r.sync_on = false;
     r.rpdo_on = false;
-    let timeout = r.drive.watchdog_timeout_us();
+    let timeout = r.drive.sync_timeout_us().unwrap();
     assert_eq!(timeout, 3000, "3 x 0x1006");
     let mut tripped_at = None;
     for _ in 0..10 {
@@ -369,14 +370,22 @@ fn watchdog_trips_on_lost_rpdo_and_reset_waits_for_the_host() {
     r.deliver();
     r.emcys.clear();
     r.rpdo_on = false;
+    // The start-up plan set RPDO1's deadline (event timer) to 5 ms.
+    assert_eq!(r.drive.rpdo_timeout_us(0), Some(5000));
+    assert_eq!(r.drive.rpdo_timeout_us(1), None, "RPDO2 disabled");
     for _ in 0..5 {
         r.cycle(0.1);
     }
+    assert!(
+        !r.drive.truth().fault,
+        "5 ms without RPDO is within the deadline"
+    );
+    r.cycle(0.1);
     assert!(r.drive.truth().fault && r.drive.truth().watchdog_tripped);
-    // 00 81 | 11 | 02 (RPDO lost)
+    // EMCY 0x8250 RPDO timeout: 50 82 | 11 (generic | communication) | 01 (RPDO1)
     assert_eq!(
         emcy_bytes(&r.emcys[0].1),
-        [0x00, 0x81, 0x11, 0x02, 0, 0, 0, 0]
+        [0x50, 0x82, 0x11, 0x01, 0, 0, 0, 0]
     );
     // Fault reset over SDO while RPDOs are still missing: acknowledged, refused.
     assert_eq!(
@@ -510,11 +519,13 @@ fn pdos_only_in_operational_and_nmt_services() {
         NmtTarget::Node(NodeId::new(6).unwrap()),
     ));
     assert_eq!(r.drive.nmt_state(), NmtState::Stopped);
-    // Reset communication: boot-up, PDO config back to defaults, 0x6060 kept.
+    // Reset communication: boot-up, PDO config back to defaults (TPDO1 = statusword +
+    // mode display, event-driven), 0x6060 kept.
     r.to_host.clear();
     r.send(encode_nmt(NmtCommand::ResetCommunication, NmtTarget::All));
     assert_eq!(r.to_host, vec![CanFrame::new(0x705, &[0x00]).unwrap()]);
-    assert_eq!(r.drive.object_value(0x1A00, 0), Some(0));
+    assert_eq!(r.drive.object_value(0x1A00, 0), Some(2));
+    assert_eq!(r.drive.object_value(0x1800, 2), Some(255));
     assert_eq!(r.drive.object_value(0x1017, 0), Some(0));
     assert_eq!(r.drive.object_value(0x6060, 0), Some(10));
     // Reset node: everything back, 0x6060 too.
@@ -612,4 +623,140 @@ fn config_validation() {
     );
     // paper joint: 25.3 N*m / 80 = 316.25 mN*m -> 316
     assert_eq!(config().rated_torque_mnm, 316);
+}
+
+#[test]
+fn holding_brake_holds_the_joint_outside_operation_enabled() {
+    // The paper joint with its link: gravity at theta = 0 exceeds stiction, so an
+    // unbraked, disabled joint falls.
+    let joint = JointParams::paper_default();
+    let mut cfg = SimCia402Config::new(node(), PlantConfig::new(joint));
+    cfg.holding_brake = true;
+    let mut r = Rig::new(cfg);
+    r.start_up(HostLossReaction::FaultSignal);
+    for _ in 0..500 {
+        r.cycle(0.0);
+    }
+    let t = r.drive.truth();
+    assert_eq!((t.plant.theta_rad, t.plant.omega_rad_s), (0.0, 0.0));
+    assert!(r.drive.plant().brake_engaged());
+    assert_eq!(t.plant.brake_nm, -joint.gravity_motor_nm(0.0));
+    // Enabled with zero torque: the brake is released and the joint falls.
+    r.enable();
+    assert!(!r.drive.plant().brake_engaged());
+    for _ in 0..20 {
+        r.cycle(0.0);
+    }
+    let fallen = r.drive.truth().plant.theta_rad;
+    assert!(fallen < -1e-3, "{fallen}");
+    // A fault engages it again at once: the joint stops where it was. (The host then
+    // asks for a disable, so that it does not reset the fault and re-enable.)
+    r.inject_fault(0x2310);
+    assert!(r.drive.plant().brake_engaged());
+    r.host.set_power(PowerRequest::Disable);
+    let held = r.drive.truth().plant.theta_rad;
+    for _ in 0..100 {
+        r.cycle(0.0);
+    }
+    assert_eq!(r.drive.truth().plant.theta_rad, held);
+    assert_eq!(r.drive.truth().plant.omega_rad_s, 0.0);
+
+    // Without a brake (the default) the disabled joint falls.
+    let mut r = Rig::new(SimCia402Config::new(node(), PlantConfig::new(joint)));
+    r.start_up(HostLossReaction::FaultSignal);
+    for _ in 0..50 {
+        r.cycle(0.0);
+    }
+    assert!(r.drive.truth().plant.theta_rad < -1e-3);
+}
+
+#[test]
+fn a_master_using_sdo_alone_enables_sets_cst_and_applies_torque_unsupervised() {
+    // No start-up plan: the power-on defaults, no SYNC, no RPDO, no heartbeat.
+    let mut r = Rig::new(config());
+    r.sync_on = false;
+    r.rpdo_on = false;
+    r.host_hb_on = false;
+    let dl = |i, s, d| SdoRequest::download(i, s, d);
+    assert_eq!(r.sdo(dl(0x6060, 0, SdoData::from_i8(10))), Ok(None));
+    for cw in [0x06u16, 0x07, 0x0F] {
+        assert_eq!(r.sdo(dl(0x6040, 0, SdoData::from_u16(cw))), Ok(None));
+    }
+    assert_eq!(r.drive.power_state(), PowerState::OperationEnabled);
+    assert_eq!(
+        r.drive.sync_timeout_us(),
+        None,
+        "0x1006 = 0: SYNC not watched"
+    );
+    assert!((0..4).all(|ch| r.drive.rpdo_timeout_us(ch).is_none()));
+    // 100 per mille of rated torque, by SDO, for 5 s of nothing else on the bus.
+    assert_eq!(r.sdo(dl(0x6071, 0, SdoData::from_i16(100))), Ok(None));
+    for _ in 0..5000 {
+        r.cycle(0.0);
+    }
+    let t = r.drive.truth();
+    assert!(t.enabled && !t.fault && !t.watchdog_tripped);
+    let torque_nm = r.nm(100);
+    assert!((t.applied_torque_nm - torque_nm).abs() < 1e-15);
+    let alpha = torque_nm / bare_joint().effective_inertia_kg_m2();
+    assert!(
+        (t.plant.theta_rad - 0.5 * alpha * 25.0).abs() < 1e-6 * alpha,
+        "{} vs {}",
+        t.plant.theta_rad,
+        0.5 * alpha * 25.0
+    );
+    // The master reads the position it moved to (a 32-bit counter, wrapped).
+    let inc = r
+        .sdo(SdoRequest::upload(0x6064, 0))
+        .unwrap()
+        .unwrap()
+        .as_i32()
+        .unwrap();
+    let expect = (r.drive.plant().encoder_rad() * config().increments_per_rad).round();
+    assert_eq!(inc, expect as i64 as i32);
+}
+
+#[test]
+fn default_tpdo1_is_sent_on_entering_operational_and_on_each_statusword_change() {
+    let mut r = Rig::new(config());
+    r.to_host.clear();
+    // Pre-operational: no PDOs at all.
+    let dl = |i, s, d| SdoRequest::download(i, s, d);
+    assert_eq!(r.sdo(dl(0x6040, 0, SdoData::from_u16(0x06))), Ok(None));
+    assert!(r.to_host.iter().all(|f| f.id() != 0x185));
+    r.send(encode_nmt(NmtCommand::Start, NmtTarget::Node(node())));
+    // Once on entering Operational: statusword 0x0231 (ready to switch on), mode 0.
+    assert_eq!(
+        r.to_host,
+        vec![CanFrame::new(0x185, &[0x31, 0x02, 0x00]).unwrap()]
+    );
+    r.to_host.clear();
+    r.advance(10_000);
+    assert!(r.to_host.is_empty(), "nothing changed: nothing sent");
+    // A controlword over RPDO2 (controlword + mode, acts at once): switched on, CST.
+    r.send(CanFrame::new(0x305, &[0x07, 0x00, 10]).unwrap());
+    assert_eq!(r.drive.power_state(), PowerState::SwitchedOn);
+    assert_eq!(
+        r.to_host,
+        vec![CanFrame::new(0x185, &[0x33, 0x02, 10]).unwrap()]
+    );
+    // TPDO2 (position + torque actual) is synchronous: it answers SYNC.
+    r.to_host.clear();
+    r.send(encode_sync());
+    assert_eq!(r.to_host.len(), 1);
+    assert_eq!((r.to_host[0].id(), r.to_host[0].len()), (0x285, 6));
+    // An event timer makes TPDO1 periodic as well: 20 ms.
+    r.send(encode_nmt(NmtCommand::EnterPreOperational, NmtTarget::All));
+    assert_eq!(r.sdo(dl(0x1800, 5, SdoData::from_u16(20))), Ok(None));
+    r.send(encode_nmt(NmtCommand::Start, NmtTarget::All));
+    r.to_host.clear();
+    let mut sent_at = Vec::new();
+    for _ in 0..100 {
+        r.advance(1000);
+        if r.to_host.drain(..).any(|f| f.id() == 0x185) {
+            sent_at.push(r.now_us);
+        }
+    }
+    let gaps: Vec<u64> = sent_at.windows(2).map(|w| w[1] - w[0]).collect();
+    assert_eq!(gaps, vec![20_000; 4], "{sent_at:?}");
 }

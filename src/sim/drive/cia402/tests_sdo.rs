@@ -184,8 +184,13 @@ fn pdo_mapping_rules() {
     let mut r = Rig::new(config());
     let dl32 = |i, s, v| SdoRequest::download(i, s, SdoData::from_u32(v));
     let dl8 = |i, s, v| SdoRequest::download(i, s, SdoData::from_u8(v));
-    // Enable TPDO1 (empty mapping), then try to edit the mapping: 0x06010000.
+    // TPDO1 is valid at power-on (default mapping): editing the mapping is refused,
+    // 0x06010000, as is writing its inhibit time.
     assert_eq!(r.sdo(dl32(0x1800, 1, 0x185)), Ok(None));
+    assert_eq!(
+        r.sdo(SdoRequest::download(0x1800, 3, SdoData::from_u16(10))),
+        Err(abort(SdoAbortCode::UNSUPPORTED_ACCESS))
+    );
     assert_eq!(
         write(&mut r, dl8(0x1A00, 0, 0)),
         [0x80, 0x00, 0x1A, 0x00, 0x00, 0x00, 0x01, 0x06]
@@ -201,6 +206,14 @@ fn pdo_mapping_rules() {
         Err(abort(SdoAbortCode::VALUE_RANGE))
     );
     assert_eq!(r.sdo(dl32(0x1800, 1, 0x8000_0185)), Ok(None));
+    // Disabled: entries only once the count is 0.
+    assert_eq!(
+        write(&mut r, dl32(0x1A00, 1, 0x6041_0010)),
+        [0x80, 0x00, 0x1A, 0x01, 0x00, 0x00, 0x01, 0x06]
+    );
+    assert_eq!(r.sdo(dl8(0x1A00, 0, 0)), Ok(None));
+    assert_eq!(r.sdo(dl32(0x1400, 1, 0x8000_0205)), Ok(None));
+    assert_eq!(r.sdo(dl8(0x1600, 0, 0)), Ok(None));
     // Not mappable: rated torque into a TPDO, statusword (RO) into an RPDO, a wrong
     // width, a missing object: 0x06040041 -> 41 00 04 06.
     assert_eq!(
