@@ -15,9 +15,10 @@ echo "== vcan suite: rtobd's bus layer and cycle against vcan-sim over a real vc
 cargo build --release --workspace --bins
 vcan_test=$(cargo test --features vcan --test vcan --no-run 2>&1 | sed -n 's/.*Executable tests\/vcan.rs (\(.*\))/\1/p')
 test -x "$vcan_test" || { echo "vcan test binary not found" >&2; exit 1; }
+RTOBD_CANOPEN_PYTHON=$(bash scripts/canopen-venv.sh)
 RTOBD_VCAN_SIM="$PWD/target/release/vcan-sim" RTOBD_BIN="$PWD/target/release/rtobd" \
-    RTOBCTL_BIN="$PWD/target/release/rtobctl" bash scripts/vcan-run.sh "$vcan_test" --test-threads=1
-echo "   (in the VM the calibration-over-vcan test skips itself: docs/vcan.md, Known limitations)"
+    RTOBCTL_BIN="$PWD/target/release/rtobctl" RTOBD_CANOPEN_PYTHON="$RTOBD_CANOPEN_PYTHON" \
+    bash scripts/vcan-run.sh "$vcan_test" --test-threads=1
 echo "== systemd unit: systemd-analyze verify"
 if command -v systemd-analyze >/dev/null; then
     unit_dir=$(mktemp -d)

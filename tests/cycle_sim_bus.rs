@@ -117,6 +117,7 @@ fn rig() -> Rig {
         drive_heartbeat_timeout_ns: 150_000_000,
         status_every: 100,
         overrun_storm: 50,
+        drive_clock: rtobd::drive::DriveClock::Wall,
     };
     let cycle = Cycle::new(
         bus,
@@ -336,6 +337,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
         drive_heartbeat_timeout_ns: 150_000_000,
         status_every: 100,
         overrun_storm: 50,
+        drive_clock: rtobd::drive::DriveClock::Wall,
     };
     let cycle = Cycle::new(
         bus,

@@ -183,6 +183,7 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
         drive_heartbeat_timeout_ns: 150_000_000,
         status_every: 100,
         overrun_storm: 50,
+        drive_clock: rtobd::drive::DriveClock::Wall,
     };
     let mut cycle = Cycle::new(
         bus,

@@ -94,12 +94,14 @@ fn in_vm() -> bool {
     std::env::var("RTOBD_VCAN_MODE").as_deref() == Ok("vm")
 }
 
-/// The cycle period of the host side, us: 1 kHz natively; 250 Hz in the emulated VM,
+/// The cycle period of the host side, us: 1 kHz natively; 500 Hz in the emulated VM,
 /// whose CPU cannot run vcan-sim and a 1 kHz loop side by side (docs/vcan.md). What the
-/// suite checks is function over a real SocketCAN interface, not timing.
+/// suite checks is function over a real SocketCAN interface, not timing. (500 Hz, not
+/// less: the calibration's velocity control of identify mode is stable at 500 Hz and
+/// 1 kHz, and at 250 Hz it is not; measured in lockstep, docs/vcan.md.)
 fn period_us() -> u64 {
     if in_vm() {
-        4000
+        2000
     } else {
         1000
     }
@@ -109,7 +111,11 @@ fn period_us() -> u64 {
 /// descheduled simulator or host changes nothing the host's estimators see; a 1 ms
 /// timer tick (heartbeats, watchdogs once the master is silent). Drives have a
 /// holding brake (the default): a joint does not fall while its drive is disabled.
-const SIM_CLOCK: &str = "clock = \"sync-locked\"\nstep-us = 1000\n";
+/// The simulator runs at SCHED_FIFO 90 on CPU 1 and the host's loop on CPU 0, as a
+/// drive has a processor of its own: in the emulated VM that took the cycles without
+/// feedback at 500 Hz from 10 % to 0.6 % (docs/vcan.md).
+const SIM_CLOCK: &str =
+    "clock = \"sync-locked\"\nstep-us = 1000\nrealtime-priority = 90\ncpu-affinity = [1]\n";
 
 /// Wait (bounded) until node `node` reports Fault on its own; its statusword then.
 /// How fast the drive-side watchdog fires is tested without a VM in `src/sim/drive`;
@@ -234,12 +240,13 @@ fn cycle(
     let (etx, _erx) = bounded(1024);
     let config = CycleConfig {
         period_ns: period_us() * 1000,
-        receive_window_ns: period_us() * 600,
+        receive_window_ns: period_us() * 900,
         host_node: HOST_NODE,
         host_heartbeat_period_ns: 50_000_000,
         drive_heartbeat_timeout_ns: 1_000_000_000,
         status_every: 100,
         overrun_storm: u32::MAX,
+        drive_clock: rtobd::drive::DriveClock::SyncLocked,
     };
     (
         Cycle::new(bus, NoTelemetry, config, drives, controller, crx, etx),
@@ -353,8 +360,16 @@ mod daemon_over_vcan {
         let p = format!("rtobd-vcan-{tag}-{}", std::process::id());
         let gravity = "gravity = { amplitude-motor-nm = 0.024516625, offset-rad = 0.0 }\n";
         let rate_hz = 1_000_000 / period_us();
+        // The believable motor speed of the default jump limit (0.5 rad per 1 ms cycle),
+        // per cycle of this rate.
+        let jump_rad = 0.5 * 1000.0 / rate_hz as f64;
         let cfg = base
-            .replace("loop-rate-hz = 1000", &format!("loop-rate-hz = {rate_hz}"))
+            .replace(
+                "loop-rate-hz = 1000",
+                &format!(
+                    "loop-rate-hz = {rate_hz}\nreceive-deadline-fraction = 0.9\ncpu-affinity = [0]"
+                ),
+            )
             .replace(
                 "command-socket = \"/tmp/rtobd-sim/control.sock\"",
                 &format!("command-socket = \"{socket}\""),
@@ -364,12 +379,12 @@ mod daemon_over_vcan {
                 "kind = \"sim\"",
                 // A simulated drive in an emulated VM can take far longer than a real
                 // one to answer an SDO.
-                "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000",
+                "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"",
             )
             .replace("sim-mode = \"realtime\"\n", "")
             .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
             + &format!(
-                "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
+                "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\nmax-position-jump-rad = {jump_rad}\n\
                  [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n"
             );
         let path = dir.join("vcan.toml");
@@ -664,5 +679,53 @@ mod daemon_over_vcan {
             "{report}"
         );
         std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+/// A standard CANopen master, python-canopen's `BaseNode402` with the shipped EDS and no
+/// rtobd code (tests/canopen/basenode402_master.py), takes two simulated drives from
+/// NMT pre-operational to Operation Enabled in CST, one the way BaseNode402 does by
+/// default (default PDO mapping: controlword in RPDO1, statusword in the event-driven
+/// TPDO1) and one through SDO alone; applies a torque and sees the position move; reads
+/// an unknown object and gets abort 0x06020000. vcan-sim runs on the host's clock, as a
+/// real drive would, with its supervision unconfigured (nothing watches SYNC, RPDOs or
+/// a heartbeat unless the master asks). Python: `RTOBD_CANOPEN_PYTHON` (scripts/test.sh
+/// makes a venv with python-canopen), else `python3`.
+#[test]
+fn python_canopen_master_drives_a_simulated_drive_to_operation_enabled_in_cst() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let _sim = Sim::start(Some(
+        "interface = \"vcan0\"\nstep-us = 1000\n[[drive]]\nnode-id = 1\n[[drive]]\nnode-id = 2\n",
+    ));
+    let python = std::env::var("RTOBD_CANOPEN_PYTHON").unwrap_or_else(|_| "python3".into());
+    let out = Process::new(&python)
+        .arg(format!("{root}/tests/canopen/basenode402_master.py"))
+        .args([
+            IFACE,
+            &format!("{root}/vcan-sim/rtobd-sim-cia402.eds"),
+            "1",
+            "2",
+        ])
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {python}: {e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{stdout}");
+    assert!(
+        !stderr.contains("No module named 'canopen'"),
+        "{python} has no python-canopen: `pip install canopen==2.3.0`, or set \
+         RTOBD_CANOPEN_PYTHON to a Python that has it (scripts/test.sh makes one)"
+    );
+    assert!(
+        out.status.success() && stdout.contains("all checks passed"),
+        "python-canopen master failed:\n{stdout}\n{stderr}"
+    );
+    for line in [
+        "ok   node 1 via PDO (default mapping): Operation Enabled",
+        "ok   node 2 via SDO only: Operation Enabled",
+        "ok   node 1: unknown object aborts with 0x06020000",
+        "ok   node 2: unknown object aborts with 0x06020000",
+    ] {
+        assert!(stdout.contains(line), "missing `{line}`:\n{stdout}");
     }
 }

@@ -1,9 +1,10 @@
 //! `[daemon]` and `[bus]`: the loop, its real-time thread, and the CAN bus.
 
 use super::check::{int, name, real, real_or, required, Result};
-use super::raw::{BusKind, RawBus, RawDaemon, SimMode, StartMode};
+use super::raw::{BusKind, RawBus, RawDaemon, RawDriveClock, SimMode, StartMode};
 use super::ConfigError;
 use crate::bus::SimBusMode;
+use crate::drive::DriveClock;
 use std::ops::Bound::{Excluded, Included};
 use std::path::PathBuf;
 
@@ -67,6 +68,8 @@ pub struct BusSettings {
     pub bus_load_warn_fraction: f64,
     /// How long one SDO transfer of the drive bring-up may take, ms.
     pub sdo_timeout_ms: u32,
+    /// Whose clock the drives' samples follow.
+    pub drive_clock: DriveClock,
 }
 
 impl BusSettings {
@@ -243,5 +246,9 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
                 "give the SDO answer timeout in ms, e.g. 200 (slow drives or hosts: more)",
             )
         })? as u32,
+        drive_clock: match raw.drive_clock.unwrap_or(RawDriveClock::Wall) {
+            RawDriveClock::Wall => DriveClock::Wall,
+            RawDriveClock::SyncLocked => DriveClock::SyncLocked,
+        },
     })
 }

@@ -113,6 +113,14 @@ impl Config {
         let mut warnings = Vec::new();
         let daemon = daemon::daemon(&raw.daemon)?;
         let bus = daemon::bus(&raw.bus)?;
+        if bus.drive_clock == crate::drive::DriveClock::SyncLocked {
+            warnings.push(
+                "bus.drive-clock = \"sync-locked\" counts one period per SYNC between samples: \
+                 right only for simulated drives whose time follows SYNC (vcan-sim clock = \
+                 \"sync-locked\"); real drives sample in real time, set \"wall\" for them"
+                    .to_owned(),
+            );
+        }
         let safety = safety::safety(&raw.safety, &mut warnings)?;
         let ipc = safety::ipc(&raw.ipc, daemon.loop_rate_hz)?;
         let period_s = daemon.period_s();

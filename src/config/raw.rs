@@ -60,6 +60,15 @@ pub struct RawBus {
     pub sim_mode: Option<SimMode>,
     pub bus_load_warn: Option<f64>,
     pub sdo_timeout_ms: Option<i64>,
+    pub drive_clock: Option<RawDriveClock>,
+}
+
+/// `bus.drive-clock` (maps to `drive::DriveClock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RawDriveClock {
+    Wall,
+    SyncLocked,
 }
 
 /// Which bus the daemon opens.

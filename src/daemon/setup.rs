@@ -153,6 +153,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             drive_heartbeat_timeout_ns: u64::from(cfg.safety.heartbeat_timeout_ms) * 1_000_000,
             status_every,
             overrun_storm: cfg.safety.overrun_storm_cycles,
+            drive_clock: cfg.bus.drive_clock,
         },
         drives,
         cia402_startup,

@@ -23,8 +23,8 @@ pub mod protocol;
 pub use config::{AnyDrive, AxisConfig, AxisConfigBuildError, AxisScaling};
 pub use frame::{CanFrame, FrameBuildError, FrameDecodeError};
 pub use protocol::{
-    AxisStatus, CanIdList, CommandEncodeError, Consumed, CycleFrames, DriveProtocol, Feedback,
-    PowerRequest, ProtocolKind, TorqueRange,
+    AxisStatus, CanIdList, CommandEncodeError, Consumed, CycleFrames, DriveClock, DriveProtocol,
+    Feedback, PowerRequest, ProtocolKind, TorqueRange,
 };
 
 #[cfg(test)]

@@ -7,6 +7,21 @@ use super::cia402::sdo::SdoResponse;
 use super::{CanFrame, FrameBuildError, FrameDecodeError};
 use std::fmt;
 
+/// Whose clock the drives' samples follow, and so how the host counts the time between
+/// two samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum DriveClock {
+    /// Real drives: they sample when the SYNC (or command) reaches them, so the time
+    /// between two samples is the host's time between the two exchanges, in whole
+    /// periods (more than one after an overrun).
+    #[default]
+    Wall,
+    /// Simulated drives whose time advances exactly one period per SYNC received
+    /// (vcan-sim `clock = "sync-locked"`): the time between two samples is the number
+    /// of exchanges between them, whatever the host's clock says.
+    SyncLocked,
+}
+
 /// Which wire protocol an axis speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ProtocolKind {

@@ -13,7 +13,9 @@ use crate::bus::{BusEvent, CanBus};
 use crate::drive::cia402::heartbeat::{HeartbeatConsumer, HeartbeatStatus};
 use crate::drive::cia402::nmt::encode_sync;
 use crate::drive::cia402::NodeId;
-use crate::drive::{AnyDrive, CanFrame, Consumed, DriveProtocol, PowerRequest, ProtocolKind};
+use crate::drive::{
+    AnyDrive, CanFrame, Consumed, DriveClock, DriveProtocol, PowerRequest, ProtocolKind,
+};
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 
 /// Commands to the real-time thread.
@@ -142,6 +144,8 @@ pub struct CycleConfig {
     pub status_every: u64,
     /// Overruns in a row that count as an overrun storm (a fault).
     pub overrun_storm: u32,
+    /// How the time between two samples is counted.
+    pub drive_clock: DriveClock,
 }
 
 /// Per-axis bus-side state.
@@ -157,10 +161,47 @@ struct AxisLink {
     /// sample before it, ns: their distance is the time the estimators divide by.
     sample_sync_ns: u64,
     last_sample_sync_ns: Option<u64>,
+    /// [`DriveClock::SyncLocked`]: the SYNCs sent and not yet answered, oldest first.
+    /// Such drives answer every SYNC once and in order, so a position frame is the
+    /// answer to the oldest one however late it comes (a slow host delivers bursts).
+    unanswered: SyncQueue,
     emcy_seen: bool,
     /// Bus time by which the drive must reach Operation Enabled after an enable request;
     /// until then its (old) fault state and missing feedback are expected, not faults.
     enable_deadline_ns: Option<u64>,
+}
+
+/// SYNC times awaiting their answer, oldest first (fixed capacity: when full, the
+/// oldest is dropped as never to be answered).
+#[derive(Debug, Clone, Copy, Default)]
+struct SyncQueue {
+    times_ns: [u64; SYNC_QUEUE_CAPACITY],
+    len: usize,
+}
+
+/// Unanswered SYNCs remembered per axis: answers later than this many cycles are
+/// attributed to the oldest remembered one.
+const SYNC_QUEUE_CAPACITY: usize = 16;
+
+impl SyncQueue {
+    fn push(&mut self, t_ns: u64) {
+        if self.len == SYNC_QUEUE_CAPACITY {
+            self.times_ns.copy_within(1.., 0);
+            self.len -= 1;
+        }
+        self.times_ns[self.len] = t_ns;
+        self.len += 1;
+    }
+
+    fn pop_oldest(&mut self) -> Option<u64> {
+        if self.len == 0 {
+            return None;
+        }
+        let t = self.times_ns[0];
+        self.times_ns.copy_within(1..self.len, 0);
+        self.len -= 1;
+        Some(t)
+    }
 }
 
 /// How long a drive may take to enable (clearing its fault on the way), ns. Real drives
@@ -192,8 +233,10 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     bus_off: bool,
     disabled: bool,
     stop_requested: bool,
-    /// Start of the previous exchange (its SYNC), ns.
+    /// Time of the previous exchange (its SYNC) on the drives' clock, ns.
     prev_sync_ns: u64,
+    /// Exchanges (SYNCs) so far.
+    exchanges: u64,
 }
 
 impl<B: CanBus, T: Telemetry> Cycle<B, T> {
@@ -226,6 +269,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                     got_position: false,
                     sample_sync_ns: 0,
                     last_sample_sync_ns: None,
+                    unanswered: SyncQueue::default(),
                     emcy_seen: false,
                     enable_deadline_ns: None,
                 }
@@ -265,7 +309,11 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             bus_off: false,
             disabled: true,
             stop_requested: false,
-            prev_sync_ns: now,
+            prev_sync_ns: match config.drive_clock {
+                DriveClock::Wall => now,
+                DriveClock::SyncLocked => 0,
+            },
+            exchanges: 0,
         }
     }
 
@@ -460,10 +508,15 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         self.stats.wakeup_latency.record(late);
         let deadline = self.next_deadline_ns;
         // Periods since the previous sample: more than one after an overrun, so that
-        // estimators and the jump check use the time that really passed.
-        self.elapsed_periods = self.last_woke_ns.map_or(1, |prev| {
-            ((woke.saturating_sub(prev) + period / 2) / period).clamp(1, u64::from(u32::MAX)) as u32
-        });
+        // estimators and the jump check use the time that really passed (on drives whose
+        // time follows SYNC, one period passed whatever the host's clock says).
+        self.elapsed_periods = match self.config.drive_clock {
+            DriveClock::Wall => self.last_woke_ns.map_or(1, |prev| {
+                ((woke.saturating_sub(prev) + period / 2) / period).clamp(1, u64::from(u32::MAX))
+                    as u32
+            }),
+            DriveClock::SyncLocked => 1,
+        };
         self.last_woke_ns = Some(woke);
         if self.elapsed_periods > 1 {
             self.controller.note_elapsed_periods(self.elapsed_periods);
@@ -518,6 +571,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             a.got_position = false;
         }
         let prev_sync = self.prev_sync_ns;
+        // This exchange's time on the drives' clock (what samples are stamped with).
+        self.exchanges += 1;
+        let sync_ns = match self.config.drive_clock {
+            DriveClock::Wall => start_ns,
+            DriveClock::SyncLocked => self.exchanges * self.config.period_ns,
+        };
         for _ in 0..4 * self.axes.len() + 8 {
             match self.bus.receive(0) {
                 Ok(Some(ev)) => self.consume_event(ev, prev_sync),
@@ -550,9 +609,13 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             let (_, r) = self.bus.send(&self.frames);
             if r.is_err() {
                 self.stats.send_failures += 1;
+            } else if self.config.drive_clock == DriveClock::SyncLocked {
+                for a in self.axes.iter_mut().filter(|a| a.heartbeat.is_some()) {
+                    a.unanswered.push(sync_ns);
+                }
             }
         }
-        self.prev_sync_ns = start_ns;
+        self.prev_sync_ns = sync_ns;
         let deadline = start_ns + self.config.receive_window_ns;
         loop {
             if self
@@ -563,7 +626,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 break;
             }
             match self.bus.receive(deadline) {
-                Ok(Some(ev)) => self.consume_event(ev, start_ns),
+                Ok(Some(ev)) => self.consume_event(ev, sync_ns),
                 Ok(None) => break,
                 Err(_) => {
                     self.stats.send_failures += 1;
@@ -573,8 +636,10 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
     }
 
-    /// One received event; a position in it is the sample of the SYNC at `sync_ns`.
+    /// One received event; a position in it is the sample of the SYNC at `sync_ns`
+    /// (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC).
     fn consume_event(&mut self, ev: BusEvent, sync_ns: u64) {
+        let clock = self.config.drive_clock;
         match ev {
             BusEvent::Frame(rx) => {
                 for a in &mut self.axes {
@@ -590,7 +655,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                                 a.got_feedback = a.got_feedback.saturating_add(1);
                                 if a.drive.feedback().position_updates != before {
                                     a.got_position = true;
-                                    a.sample_sync_ns = sync_ns;
+                                    a.sample_sync_ns = match (clock, a.heartbeat.is_some()) {
+                                        (DriveClock::SyncLocked, true) => {
+                                            a.unanswered.pop_oldest().unwrap_or(sync_ns)
+                                        }
+                                        _ => sync_ns,
+                                    };
                                 }
                             }
                             Ok(Consumed::Emergency(e)) => a.emcy_seen |= e.error_code != 0,

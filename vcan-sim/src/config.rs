@@ -28,6 +28,11 @@ pub struct SimConfig {
     /// sync-locked: host time without a SYNC after which simulated time runs with the
     /// host's clock (so watchdogs and heartbeats see a silent master), ms.
     pub free_run_after_ms: u64,
+    /// SCHED_FIFO priority of the simulator (1..=99); unset: the normal scheduler. A
+    /// simulated drive answers late when it is descheduled, as a real one never does.
+    pub realtime_priority: Option<u8>,
+    /// CPUs the simulator may run on, applied with `realtime_priority` (empty: any).
+    pub cpu_affinity: Vec<usize>,
     pub drive: Vec<DriveConfig>,
 }
 
@@ -53,6 +58,8 @@ impl Default for SimConfig {
             clock: ClockKind::Wall,
             sync_period_us: None,
             free_run_after_ms: 500,
+            realtime_priority: None,
+            cpu_affinity: Vec::new(),
             drive: vec![
                 DriveConfig {
                     name: "master".into(),
@@ -234,6 +241,11 @@ impl SimConfig {
             !self.drive.is_empty(),
             "drive",
             "configure at least one [[drive]]",
+        )?;
+        check(
+            self.realtime_priority.is_none_or(|p| (1..=99).contains(&p)),
+            "realtime-priority",
+            "must be within 1..=99",
         )?;
         if self.clock == ClockKind::SyncLocked {
             check(

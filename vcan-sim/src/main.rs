@@ -30,7 +30,8 @@ options:
                      whatever the host's speed), sync-period-us (default: the
                      master's 0x1006), free-run-after-ms (sync-locked: host time
                      without SYNC after which time follows the host, default
-                     500), [[drive]] with
+                     500), realtime-priority (SCHED_FIFO 1..=99),
+                     cpu-affinity (CPU list), [[drive]] with
                      name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
                      reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms,
                      inertia-variation-pct, torque-constant-variation-pct,
@@ -43,6 +44,9 @@ options:
   --step-us N        physics and timer tick in microseconds (default 100)
   --duration S       stop after S seconds (default: run until SIGINT/SIGTERM)
   --print            print each drive's ground truth ten times a second
+  --eds              print the EDS (CiA 306) of the simulated CiA 402 drive and exit
+                     (shipped as vcan-sim/rtobd-sim-cia402.eds; load it in
+                     python-canopen or a vendor tool)
 
 Ground truth (angle, velocity, current, applied torque, external torque = the RTOB's
 target, eq. 33 disturbance = the DOB's target, gravity, friction) of every drive is
@@ -78,6 +82,10 @@ fn main() -> anyhow::Result<()> {
         print!("{USAGE}");
         return Ok(());
     }
+    if args.iter().any(|a| a == "--eds") {
+        print!("{}", rtobd::sim::drive::cia402::eds::eds());
+        return Ok(());
+    }
     let known_values = ["--interface", "--config", "--step-us", "--duration"];
     let mut i = 0;
     while i < args.len() {
@@ -86,7 +94,7 @@ fn main() -> anyhow::Result<()> {
                 anyhow::ensure!(i + 1 < args.len(), "{a} needs a value");
                 i += 2;
             }
-            "--print" => i += 1,
+            "--print" | "--eds" => i += 1,
             a => anyhow::bail!("unknown option `{a}`; see --help"),
         }
     }
@@ -168,6 +176,12 @@ fn main() -> anyhow::Result<()> {
         cfg.clock
     );
 
+    if let Some(priority) = cfg.realtime_priority {
+        let report = rtobd::rt::sched::make_current_thread_realtime(priority, &cfg.cpu_affinity);
+        for r in &report.refusals {
+            eprintln!("vcan-sim: warning: {r}");
+        }
+    }
     let mut last_print = 0u64;
     let mut send_errors = 0u64;
     while !STOP.load(Ordering::Relaxed) {

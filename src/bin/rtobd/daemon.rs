@@ -159,6 +159,7 @@ fn run_on<B: CanBus + Send + 'static>(
         (false, Instant::now(), 0u64, 0u64);
     let mut storm = false;
     let mut overrun_log = OverrunLog::default();
+    let mut last_status = None;
     loop {
         let stop_now = SIGNALLED.load(Ordering::Relaxed)
             || opts
@@ -178,6 +179,7 @@ fn run_on<B: CanBus + Send + 'static>(
             latest_cycle = s.cycle;
             storm = s.fault_flags & rtobd::rt::fault::OVERRUN_STORM != 0;
             shared.update(s);
+            last_status = Some(s);
         }
         if !ready_sent && latest_cycle > 0 {
             notifier.send("READY=1\nSTATUS=real-time loop running");
@@ -198,6 +200,19 @@ fn run_on<B: CanBus + Send + 'static>(
         std::thread::sleep(Duration::from_millis(10));
     }
     drain_events(&ev_rx, &server, &mut overrun_log);
+    if let Some(s) = last_status {
+        info!(
+            cycles = s.cycle,
+            overruns = s.overruns,
+            skipped_periods = s.skipped_periods,
+            cycles_without_feedback = s.missed_feedback,
+            send_failures = s.send_failures,
+            wakeup_p50_us = s.wakeup_ns[0] / 1000,
+            wakeup_p99_us = s.wakeup_ns[2] / 1000,
+            wakeup_max_us = s.wakeup_ns[3] / 1000,
+            "loop summary (at the last status)"
+        );
+    }
     match rt.join() {
         Ok(Some(())) => info!("stopped: drives disabled"),
         Ok(None) => {}

@@ -27,6 +27,7 @@
 //! Power-on is the first call ([`SimDrive::receive`] or [`SimDrive::advance`]): the boot-up
 //! message is sent then and the plant's clock starts at that bus time.
 
+pub mod eds;
 mod od;
 mod pdo_io;
 mod power;

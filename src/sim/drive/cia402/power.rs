@@ -2,7 +2,7 @@
 //! controlword, an NMT command or a detected fault does to the drive's state, and the
 //! torque the power stage applies as a result.
 
-use super::od::MAX_TORQUE;
+use super::od::{MAX_TORQUE, TORQUE_OFFSET};
 use super::pdo_io::PdoTable;
 use super::{cause, error_register_for, SimCia402Drive};
 use crate::drive::cia402::emcy::Emcy;
@@ -139,12 +139,18 @@ impl SimCia402Drive {
         if self.cfg.holding_brake {
             self.plant.set_brake(!enabled);
         }
-        let target = self.od.get(TARGET_TORQUE, 0) as u16 as i16;
-        let max = self.od.get(MAX_TORQUE, 0).min(i16::MAX as u32) as i16;
+        // CiA 402 cst: the demand is target torque + torque offset (0x60B2).
+        let target = i32::from(self.od.get(TARGET_TORQUE, 0) as u16 as i16)
+            + i32::from(self.od.get(TORQUE_OFFSET, 0) as u16 as i16);
+        let max = self.od.get(MAX_TORQUE, 0).min(i16::MAX as u32) as i32;
         let mode = self.od.get(MODES_OF_OPERATION, 0) as u8 as i8;
         let active = enabled && mode == MODE_CST;
-        let pm = if active { target.clamp(-max, max) } else { 0 };
-        self.torque_limited = active && pm != target;
+        let pm = if active {
+            target.clamp(-max, max) as i16
+        } else {
+            0
+        };
+        self.torque_limited = active && i32::from(pm) != target;
         self.applied_per_mille = pm;
         let rated = f64::from(self.od.get(RATED_TORQUE, 0));
         self.applied_nm = f64::from(pm) * rated * 1.0e-6;

@@ -698,6 +698,7 @@ fn a_master_using_sdo_alone_enables_sets_cst_and_applies_torque_unsupervised() {
     assert!(t.enabled && !t.fault && !t.watchdog_tripped);
     let torque_nm = r.nm(100);
     assert!((t.applied_torque_nm - torque_nm).abs() < 1e-15);
+    assert_eq!(r.drive.applied_torque_per_mille(), 100);
     let alpha = torque_nm / bare_joint().effective_inertia_kg_m2();
     assert!(
         (t.plant.theta_rad - 0.5 * alpha * 25.0).abs() < 1e-6 * alpha,
@@ -714,6 +715,9 @@ fn a_master_using_sdo_alone_enables_sets_cst_and_applies_torque_unsupervised() {
         .unwrap();
     let expect = (r.drive.plant().encoder_rad() * config().increments_per_rad).round();
     assert_eq!(inc, expect as i64 as i32);
+    // The torque offset 0x60B2 adds to the target: 100 - 30 = 70 per mille.
+    assert_eq!(r.sdo(dl(0x60B2, 0, SdoData::from_i16(-30))), Ok(None));
+    assert_eq!(r.drive.applied_torque_per_mille(), 70);
 }
 
 #[test]
