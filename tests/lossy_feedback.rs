@@ -103,11 +103,12 @@ impl CanBus for LossyBus {
         self.held.reverse();
         self.release.append(&mut self.held);
         self.stalled_cycles = self.stalled_cycles.saturating_sub(1);
-        if self.stalled_cycles == 0 && self.stall_held.is_empty() {
-            if self.uniform() < self.stall_fraction {
-                self.stalls += 1;
-                self.stalled_cycles = 1 + (self.uniform() * 2.0) as u32;
-            }
+        if self.stalled_cycles == 0
+            && self.stall_held.is_empty()
+            && self.uniform() < self.stall_fraction
+        {
+            self.stalls += 1;
+            self.stalled_cycles = 1 + (self.uniform() * 2.0) as u32;
         }
     }
     fn recover(&mut self) -> Result<(), BusSendError> {
