@@ -1,25 +1,24 @@
 //! rtobd — sensorless joint-torque estimation and bilateral control for
 //! teleoperated surgical robot joints driven by small DC motors.
 //!
-//! The crate is split into pure modules (no clocks, sockets or logging) and, in later
-//! layers, I/O modules. Dependency direction: `bin -> rt/ipc/bus -> control/observer/drive
-//! -> model`.
+//! Two crates: the pure core, [`rtobd_core`] (models, observers, controllers, the per-axis
+//! step, the safety latch, identification and calibration procedures, CAN codecs,
+//! simulated drives, wire types; re-exported here under the same names), whose
+//! dependency list keeps it free of I/O, and this one, the I/O around it. Dependency
+//! direction: `bin -> daemon -> rt/ipc/bus -> rtobd_core`.
 //!
 //! | module | what it is for |
 //! |---|---|
-//! | [`units`] | the one place where the paper's units (kg*cm^2, N*cm/A, Hz, pulses/rev) become SI |
-//! | [`model`] | plant physics: DC motor, gearbox, gravity, friction, parameter variation |
-//! | [`filter`] | discrete first-order filters, exact (zero-order hold) or Tustin |
-//! | [`observer`] | velocity estimate, disturbance observer (DOB), reaction torque observer (RTOB) |
-//! | [`control`] | acceleration control with DOB, gravity hold, friction feedforward, bilateral 4-channel |
-//! | [`ident`] | least-squares identification of friction, gravity and inertia |
-//! | [`calib`] | calibration procedures (friction, gravity, inertia, verification) and their TOML files |
-//! | [`drive`] | CAN protocol codecs: CiA 402 cyclic synchronous torque, MIT mode (pure) |
+//! | [`units`], [`model`], [`filter`], [`observer`], [`control`], [`step`], [`ident`], [`drive`], [`sim`], [`wire`] | re-exported from [`rtobd_core`] |
+//! | [`calib`] | the core's calibration procedures, run over the real-time cycle on any bus, and their TOML files |
+//! | [`config`] | the TOML configuration, validated at start-up (each error names key, value and fix) |
 //! | [`bus`] | CanBus trait: SocketCAN, in-process simulated bus, bus-load arithmetic (I/O) |
-//! | [`sim`] | RK4 plant simulation with ground truth, disturbances, wall and operator models |
+//! | [`rt`] | the real-time cycle over a bus, scheduling, start-up of the drives; the core's controller and safety latch |
+//! | [`ipc`] | iceoryx2 publishers and subscribers, recorder (CSV, MCAP), ground truth service |
+//! | [`daemon`] | assembly of the cycle from the configuration, the control protocol |
 //! | [`experiment`] | the source paper's Figs. 3-8 reproduced in lockstep simulation |
 //! | [`plot`] | PNG line plots for experiments and recordings (I/O, never on the real-time path) |
-//! | [`rt`] | the real-time cycle: control law over all axes, safety supervision, timing (RT-safe) |
+//! | `testing` | the one test rig builder (feature `testing`, on for the crate's own tests) |
 //!
 //! Sign convention used everywhere: every torque that is not the motor's own is a
 //! *load torque* on the motor shaft (motor side, N*m), positive when it opposes positive
@@ -28,16 +27,12 @@
 pub mod bus;
 pub mod calib;
 pub mod config;
-pub mod control;
 pub mod daemon;
-pub mod drive;
 pub mod experiment;
-pub mod filter;
-pub mod ident;
 pub mod ipc;
-pub mod model;
-pub mod observer;
 pub mod plot;
 pub mod rt;
-pub mod sim;
-pub mod units;
+#[cfg(feature = "testing")]
+pub mod testing;
+
+pub use rtobd_core::{control, drive, filter, ident, model, observer, sim, step, units, wire};

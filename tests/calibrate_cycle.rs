@@ -56,7 +56,7 @@ fn full_workflow_recovers_the_true_parameters_and_verification_passes() {
     let (j, scale) = truth(&cfg);
     assert!((scale - 0.24 / 0.228).abs() < 1e-12);
     let ax = &cfg.axes[0];
-    let limits = SoftLimits::from_axis(ax);
+    let limits = ax.soft_limits();
     let rated = ax.rated_torque_motor_nm();
     let ratio = ax.gearbox.ratio;
     let mut a = axis(&cfg);
@@ -169,7 +169,7 @@ impl CalibAxis for FaultAfter<'_> {
 fn a_drive_fault_mid_run_ends_the_procedure_with_the_fault_and_the_drives_off() {
     let cfg = config();
     let ax = &cfg.axes[0];
-    let limits = SoftLimits::from_axis(ax);
+    let limits = ax.soft_limits();
     let mut a = axis(&cfg);
     let mut fplan = FrictionPlan::default_at(0.0, ax.rated_torque_motor_nm());
     fplan.start_rad = -0.5 * fplan.max_travel_rad();

@@ -39,12 +39,7 @@ fn dob_and_rtob_steady_state_equal_constant_disturbance() {
     };
     let mut last = None;
     for _ in 0..3000 {
-        last = Some(axis.step(|e| {
-            (
-                pd.accel_rad_s2(0.0, 0.0, 0.0, e.theta_rad, e.omega_rad_s),
-                0.0,
-            )
-        }));
+        last = Some(axis.step(|e| pd.accel_rad_s2(0.0, 0.0, 0.0, e.theta_rad, e.omega_rad_s)));
     }
     let (est, truth, _) = last.unwrap();
     // DOB target at rest: Kt_n*i = (Kt_n/Kt)*0.03 since the true Kt is 5 % lower.
@@ -88,7 +83,7 @@ fn rtob_with_exact_models_reads_external_torque() {
     let v = VelocityAcceleration { kv_per_s: 200.0 };
     let (mut err, mut ext) = (Vec::new(), Vec::new());
     for k in 0..4000 {
-        let (est, truth, cmd) = axis.step(|e| (v.accel_rad_s2(40.0, e.omega_rad_s), 0.0));
+        let (est, truth, cmd) = axis.step(|e| v.accel_rad_s2(40.0, e.omega_rad_s));
         assert!(!cmd.saturated);
         if k >= 1000 {
             err.push(est.rtob_nm - truth.external_nm);
@@ -127,7 +122,7 @@ fn rtob_without_gravity_model_reads_gravity() {
     let v = VelocityAcceleration { kv_per_s: 200.0 };
     let mut err = Vec::new();
     for k in 0..5000 {
-        let (est, truth, _) = axis.step(|e| (v.accel_rad_s2(24.0, e.omega_rad_s), 0.0));
+        let (est, truth, _) = axis.step(|e| v.accel_rad_s2(24.0, e.omega_rad_s));
         if k >= 500 {
             err.push(est.rtob_nm - truth.gravity_nm);
         }
@@ -282,7 +277,8 @@ fn friction_feedforward_reduces_tracking_error_with_slow_dob() {
             observer(1000.0, 30.0),
             exact_model(&joint),
             Environment::default(),
-        );
+        )
+        .with_friction_feedforward(ff);
         let pd = PdAcceleration {
             kp_per_s2: 400.0,
             kd_per_s: 40.0,
@@ -296,12 +292,8 @@ fn friction_feedforward_reduces_tracking_error_with_slow_dob() {
                 10.0 * w * (w * t).cos(),
                 -10.0 * w * w * (w * t).sin(),
             );
-            let (_, truth, _) = axis.step(|e| {
-                (
-                    pd.accel_rad_s2(r, rd, rdd, e.theta_rad, e.omega_rad_s),
-                    ff.torque_nm(e.omega_rad_s),
-                )
-            });
+            let (_, truth, _) =
+                axis.step(|e| pd.accel_rad_s2(r, rd, rdd, e.theta_rad, e.omega_rad_s));
             if k >= 1000 {
                 err.push(r - truth.theta_rad);
             }
@@ -334,7 +326,7 @@ fn friction_identification_from_constant_velocity_dob() {
         );
         let v = VelocityAcceleration { kv_per_s: 200.0 };
         for k in 0..1500 {
-            let (est, truth, _) = axis.step(|e| (v.accel_rad_s2(speed, e.omega_rad_s), 0.0));
+            let (est, truth, _) = axis.step(|e| v.accel_rad_s2(speed, e.omega_rad_s));
             if k >= 500 && k % 10 == 0 {
                 samples.push((
                     est.omega_rad_s,
@@ -455,12 +447,8 @@ fn gravity_identification_from_slow_sweep() {
             let t = (k as f64 - 500.0).max(0.0) * 1e-3;
             let reference = start_link / r + direction * speed * t;
             let w_ref = if k >= 500 { direction * speed } else { 0.0 };
-            let (est, _, _) = axis.step(|e| {
-                (
-                    pd.accel_rad_s2(reference, w_ref, 0.0, e.theta_rad, e.omega_rad_s),
-                    0.0,
-                )
-            });
+            let (est, _, _) =
+                axis.step(|e| pd.accel_rad_s2(reference, w_ref, 0.0, e.theta_rad, e.omega_rad_s));
             if k >= 1000 && k % 20 == 0 {
                 out.push((r * est.theta_rad, est.dob_nm));
             }

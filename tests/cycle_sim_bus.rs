@@ -2,50 +2,20 @@
 //! SDO start-up, enable, bilateral torque exchange at 1 kHz, drive fault (EMCY), latch,
 //! clear, re-enable without a stale command, safe shutdown. Lockstep: deterministic.
 
-use crossbeam_channel::{bounded, Receiver, Sender};
-use rtobd::bus::{SimBus, SimBusMode};
-use rtobd::control::BilateralGains;
-use rtobd::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
-use rtobd::drive::cia402::{Cia402CstDrive, NodeId};
-use rtobd::drive::AnyDrive;
-use rtobd::filter::Discretization;
-use rtobd::model::{JointParams, NominalParams, ParameterVariation};
-use rtobd::observer::ObserverConfig;
-use rtobd::rt::bringup::bring_up_cia402;
-use rtobd::rt::{
-    exact_axis_spec, fault, AxisLimits, Command, Controller, Cycle, CycleConfig, Event, Mode,
-    NoTelemetry, PairSpec, StopSpec,
-};
-use rtobd::sim::drive::{SimCia402Config, SimCia402Drive};
-use rtobd::sim::{Environment, Hand, PlantConfig};
+use rtobd::bus::SimBus;
+use rtobd::model::JointParams;
+use rtobd::rt::{fault, AxisLimits, Command, Event, Mode, NoTelemetry};
+use rtobd::sim::{Environment, Hand};
+use rtobd::testing::RigBuilder;
 
-const HOST_NODE: u8 = 100;
+type Rig = rtobd::testing::Rig<SimBus, NoTelemetry>;
 
 fn joint() -> JointParams {
-    JointParams::paper_default().with_variation(ParameterVariation::paper_default())
+    rtobd::testing::varied_joint()
 }
 
-fn startup(node: u8) -> CstStartupConfig {
-    CstStartupConfig {
-        node: NodeId::new(node).unwrap(),
-        producer_heartbeat_ms: 50,
-        host_node: NodeId::new(HOST_NODE).unwrap(),
-        host_heartbeat_timeout_ms: 200,
-        host_loss_reaction: HostLossReaction::FaultSignal,
-        cycle_period_us: 1000,
-        rpdo_timeout_ms: 100,
-        disable_unused_pdos: true,
-    }
-}
-
-struct Rig {
-    cycle: Cycle<SimBus, NoTelemetry>,
-    commands: Sender<Command>,
-    events: Receiver<Event>,
-}
-
+/// Two drives, a bilateral pair; an operator's hand moves the master.
 fn rig() -> Rig {
-    let j = joint();
     let hand = Hand {
         amplitude_rad: 0.2,
         frequency_hz: 0.5,
@@ -53,97 +23,21 @@ fn rig() -> Rig {
         stiffness_nm_per_rad: 20.0,
         damping_nm_s_per_rad: 0.5,
     };
-    let drives: Vec<Box<dyn rtobd::sim::drive::SimDrive + Send>> = [(1u8, Some(hand)), (2u8, None)]
-        .into_iter()
-        .map(|(node, hand)| {
-            let mut c = SimCia402Config::new(NodeId::new(node).unwrap(), PlantConfig::new(j));
-            c.nominal = NominalParams::paper_default();
-            c.environment = Environment {
-                hand,
-                ..Default::default()
-            };
-            Box::new(SimCia402Drive::new(c).unwrap()) as Box<dyn rtobd::sim::drive::SimDrive + Send>
-        })
-        .collect();
-    let mut bus = SimBus::new(SimBusMode::Lockstep, drives);
-    for node in [1, 2] {
-        bring_up_cia402(&mut bus, &startup(node), 50_000_000)
-            .expect("drive accepts the start-up plan");
-    }
-    let observer = ObserverConfig {
-        period_s: 1e-3,
-        velocity_cutoff_rad_s: 6283.0,
-        dob_cutoff_rad_s: 188.5,
-        rtob_cutoff_rad_s: 188.5,
-        discretization: Discretization::ZeroOrderHold,
-    };
-    let spec = exact_axis_spec(&j, observer);
-    let pair = PairSpec {
-        master: 0,
-        slave: 1,
-        gains: BilateralGains::paper_table1(2e-5),
-        align_rate_rad_s: 20.0,
-    };
-    let controller = Controller::new(
-        &[spec, spec],
-        &[pair],
-        StopSpec {
-            damping_nm_s_per_rad: 1e-3,
-            stop_cycles: 50,
+    let mut b = RigBuilder::cia402(&[1, 2]).pair().environment(
+        0,
+        Environment {
+            hand: Some(hand),
+            ..Default::default()
         },
-        50,
     );
-    let incr = f64::from(j.encoder_pulses_per_rev) / std::f64::consts::TAU;
-    let rated_mnm = (j.rated_torque_motor_nm() * 1000.0).round() as u32;
-    let limits = AxisLimits {
+    b.limits = AxisLimits {
         position_min_rad: -1000.0,
         position_max_rad: 1000.0,
         velocity_max_rad_s: 400.0,
         max_position_jump_rad: 1.0,
         feedback_missing_cycles: 3,
     };
-    let host = |node: u8| {
-        AnyDrive::Cia402(
-            Cia402CstDrive::new(NodeId::new(node).unwrap(), incr, rated_mnm, 0.6).unwrap(),
-        )
-    };
-    let (ctx, crx) = bounded(16);
-    let (etx, erx) = bounded(256);
-    let config = CycleConfig {
-        period_ns: 1_000_000,
-        receive_window_ns: 500_000,
-        host_node: HOST_NODE,
-        host_heartbeat_period_ns: 50_000_000,
-        drive_heartbeat_timeout_ns: 150_000_000,
-        status_every: 100,
-        overrun_storm: 50,
-        drive_clock: rtobd::drive::DriveClock::Wall,
-    };
-    let cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        config,
-        vec![(host(1), limits), (host(2), limits)],
-        controller,
-        crx,
-        etx,
-    );
-    Rig {
-        cycle,
-        commands: ctx,
-        events: erx,
-    }
-}
-
-impl Rig {
-    fn run(&mut self, cycles: usize) {
-        for _ in 0..cycles {
-            self.cycle.run_once();
-        }
-    }
-    fn events(&self) -> Vec<Event> {
-        self.events.try_iter().collect()
-    }
+    b.build_sim(NoTelemetry)
 }
 
 #[test]
@@ -269,90 +163,20 @@ fn host_injected_fault_latches_and_clears() {
 /// fault in the status nibble -> latch, clear (clear-error + re-enter), zero torque.
 #[test]
 fn mit_pair_enables_holds_faults_and_clears() {
-    use rtobd::drive::mit::{MitDrive, MitFlavor, MitLimits};
-    use rtobd::sim::drive::{SimMitConfig, SimMitDrive};
     // Link mounted vertical (offset pi/2): at rest it does not fall in idle, and motion
     // stays inside the MIT position range (+-12.5 rad).
     let mut j = joint();
     j.link.angle_offset_rad = std::f64::consts::FRAC_PI_2;
-    let drives: Vec<Box<dyn rtobd::sim::drive::SimDrive + Send>> = [1u8, 2]
-        .into_iter()
-        .map(|id| {
-            let plant = PlantConfig::new(j);
-            let mut c = SimMitConfig::new(
-                MitFlavor::Damiao,
-                id,
-                0x10 + u16::from(id),
-                MitLimits::DM_J4310,
-                plant,
-            );
-            c.nominal = NominalParams::paper_default();
-            Box::new(SimMitDrive::new(c).unwrap()) as Box<dyn rtobd::sim::drive::SimDrive + Send>
-        })
-        .collect();
-    let bus = SimBus::new(SimBusMode::Lockstep, drives);
-    let observer = ObserverConfig {
-        period_s: 1e-3,
-        velocity_cutoff_rad_s: 6283.0,
-        dob_cutoff_rad_s: 188.5,
-        rtob_cutoff_rad_s: 188.5,
-        discretization: Discretization::ZeroOrderHold,
-    };
-    let spec = exact_axis_spec(&j, observer);
-    let controller = Controller::new(
-        &[spec, spec],
-        &[],
-        StopSpec {
-            damping_nm_s_per_rad: 1e-3,
-            stop_cycles: 50,
-        },
-        50,
-    );
-    let limits = AxisLimits {
+    let mut b = RigBuilder::mit_damiao(&[1, 2]);
+    b.joint = j;
+    b.limits = AxisLimits {
         position_min_rad: -12.0,
         position_max_rad: 12.0,
         velocity_max_rad_s: 25.0,
         max_position_jump_rad: 1.0,
         feedback_missing_cycles: 3,
     };
-    let host = |id: u8| {
-        AnyDrive::Mit(
-            MitDrive::new(
-                MitFlavor::Damiao,
-                id,
-                0x10 + u16::from(id),
-                MitLimits::DM_J4310,
-                0.6,
-            )
-            .unwrap(),
-        )
-    };
-    let (ctx, crx) = bounded(16);
-    let (etx, erx) = bounded(256);
-    let config = CycleConfig {
-        period_ns: 1_000_000,
-        receive_window_ns: 500_000,
-        host_node: HOST_NODE,
-        host_heartbeat_period_ns: 50_000_000,
-        drive_heartbeat_timeout_ns: 150_000_000,
-        status_every: 100,
-        overrun_storm: 50,
-        drive_clock: rtobd::drive::DriveClock::Wall,
-    };
-    let cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        config,
-        vec![(host(1), limits), (host(2), limits)],
-        controller,
-        crx,
-        etx,
-    );
-    let mut r = Rig {
-        cycle,
-        commands: ctx,
-        events: erx,
-    };
+    let mut r = b.build_sim(NoTelemetry);
     r.cycle.enable_drives();
     r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
     r.run(300);
@@ -405,14 +229,16 @@ fn mit_pair_enables_holds_faults_and_clears() {
     assert!(!r.cycle.bus.truth(0).unwrap().enabled && !r.cycle.bus.truth(1).unwrap().enabled);
 }
 
-/// Bus-off: latched as a fault, the controller recovered without a restart, and the
-/// fault clears once the bus carries frames again.
+/// Bus-off: latched as a fault, recovery requested from outside the loop, the controller
+/// restarted without restarting the process, and the fault clears once the bus carries
+/// frames again.
 #[test]
 fn bus_off_latches_recovers_and_clears() {
     let mut r = rig();
     r.cycle.enable_drives();
     r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
     r.run(200);
+    r.events();
     let e = rtobd::bus::decode_error_frame(0x2000_0040, &[0; 8]).unwrap();
     r.cycle.bus.inject_error(e);
     r.run(100);
@@ -422,6 +248,23 @@ fn bus_off_latches_recovers_and_clears() {
         rtobd::rt::describe_faults(r.cycle.latch().flags())
     );
     assert_eq!(r.cycle.mode(), Mode::FaultStop);
+    // The loop asks for the restart (it does none itself: netlink is not real-time);
+    // the owner of the bus, here the test as the daemon's main thread, restarts it.
+    let requests = r
+        .events()
+        .into_iter()
+        .filter(|e| matches!(e, Event::BusOffRecoveryRequested { .. }))
+        .count();
+    assert_eq!(requests, 1, "once at bus-off, not every cycle");
+    r.run(1000);
+    assert!(
+        r.events()
+            .iter()
+            .any(|e| matches!(e, Event::BusOffRecoveryRequested { .. })),
+        "asked again a second later"
+    );
+    r.cycle.bus.recover();
+    r.run(10);
     r.commands.send(Command::ClearFault).unwrap();
     r.run(200);
     assert!(

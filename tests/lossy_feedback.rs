@@ -111,9 +111,6 @@ impl CanBus for LossyBus {
             self.stalled_cycles = 1 + (self.uniform() * 2.0) as u32;
         }
     }
-    fn recover(&mut self) -> Result<(), BusSendError> {
-        self.inner.recover()
-    }
 }
 
 fn run(late_fraction: f64, wake_late_fraction: f64) -> (f64, u32, u64, u64, u64, f64) {

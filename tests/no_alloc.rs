@@ -2,9 +2,7 @@
 //! of the full per-axis pipeline (estimation, bilateral control, limits).
 
 use rtobd::control::BilateralGains;
-use rtobd::filter::Discretization;
 use rtobd::model::{JointParams, ParameterVariation};
-use rtobd::observer::ObserverConfig;
 use rtobd::rt::{exact_axis_spec, AxisOutput, Controller, Mode, PairSpec, StopSpec};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -51,14 +49,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn controller_cycles_do_not_allocate() {
     let joint = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
-    let observer = ObserverConfig {
-        period_s: 1e-3,
-        velocity_cutoff_rad_s: 6283.0,
-        dob_cutoff_rad_s: 188.5,
-        rtob_cutoff_rad_s: 188.5,
-        discretization: Discretization::ZeroOrderHold,
-    };
-    let spec = exact_axis_spec(&joint, observer);
+    let spec = exact_axis_spec(&joint, rtobd::testing::observer(1e-3));
     let pair = PairSpec {
         master: 0,
         slave: 1,
@@ -99,101 +90,31 @@ fn controller_cycles_do_not_allocate() {
 }
 
 /// The whole cycle — SYNC out, feedback in through the drive codecs, estimation,
-/// bilateral control, supervision, commands out — over the in-process bus with two
-/// simulated CiA 402 drives, after start-up: no allocation in 5000 cycles.
+/// bilateral control, supervision, commands out, and the daemon's own telemetry sink
+/// (estimate and status samples handed to the shared-memory publisher thread) — over
+/// the in-process bus with two simulated CiA 402 drives, after start-up: no allocation
+/// on the cycle's thread in 5000 cycles.
 #[test]
 fn full_cycle_over_sim_bus_does_not_allocate() {
     use crossbeam_channel::bounded;
-    use rtobd::bus::{SimBus, SimBusMode};
-    use rtobd::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
-    use rtobd::drive::cia402::{Cia402CstDrive, NodeId};
-    use rtobd::drive::AnyDrive;
-    use rtobd::model::NominalParams;
-    use rtobd::rt::bringup::bring_up_cia402;
-    use rtobd::rt::{AxisLimits, Command, Cycle, CycleConfig, NoTelemetry};
-    use rtobd::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive};
-    use rtobd::sim::PlantConfig;
+    use rtobd::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
+    use rtobd::rt::Command;
+    use rtobd::testing::RigBuilder;
 
-    let j = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
-    let drives: Vec<Box<dyn SimDrive + Send>> = (1..=2u8)
-        .map(|n| {
-            let mut c = SimCia402Config::new(NodeId::new(n).unwrap(), PlantConfig::new(j));
-            c.nominal = NominalParams::paper_default();
-            Box::new(SimCia402Drive::new(c).unwrap()) as Box<dyn SimDrive + Send>
-        })
-        .collect();
-    let mut bus = SimBus::new(SimBusMode::Lockstep, drives);
-    for n in 1..=2u8 {
-        let s = CstStartupConfig {
-            node: NodeId::new(n).unwrap(),
-            producer_heartbeat_ms: 50,
-            host_node: NodeId::new(100).unwrap(),
-            host_heartbeat_timeout_ms: 200,
-            host_loss_reaction: HostLossReaction::FaultSignal,
-            cycle_period_us: 1000,
-            rpdo_timeout_ms: 100,
-            disable_unused_pdos: true,
-        };
-        bring_up_cia402(&mut bus, &s, 50_000_000).unwrap();
-    }
-    let observer = ObserverConfig {
-        period_s: 1e-3,
-        velocity_cutoff_rad_s: 6283.0,
-        dob_cutoff_rad_s: 188.5,
-        rtob_cutoff_rad_s: 188.5,
-        discretization: Discretization::ZeroOrderHold,
-    };
-    let spec = exact_axis_spec(&j, observer);
-    let pair = PairSpec {
-        master: 0,
-        slave: 1,
-        gains: BilateralGains::paper_table1(2e-5),
-        align_rate_rad_s: 20.0,
-    };
-    let ctl = Controller::new(
-        &[spec, spec],
-        &[pair],
-        StopSpec {
-            damping_nm_s_per_rad: 1e-3,
-            stop_cycles: 50,
-        },
-        50,
-    );
-    let incr = f64::from(j.encoder_pulses_per_rev) / std::f64::consts::TAU;
-    let limits = AxisLimits {
-        position_min_rad: -1e4,
-        position_max_rad: 1e4,
-        velocity_max_rad_s: 1e4,
-        max_position_jump_rad: 10.0,
-        feedback_missing_cycles: 3,
-    };
-    let host = |n: u8| {
-        (
-            AnyDrive::Cia402(Cia402CstDrive::new(NodeId::new(n).unwrap(), incr, 316, 0.6).unwrap()),
-            limits,
-        )
-    };
-    let (ctx, crx) = bounded(16);
-    let (etx, _erx) = bounded(1024);
-    let config = CycleConfig {
-        period_ns: 1_000_000,
-        receive_window_ns: 500_000,
-        host_node: 100,
-        host_heartbeat_period_ns: 50_000_000,
-        drive_heartbeat_timeout_ns: 150_000_000,
-        status_every: 100,
-        overrun_storm: 50,
-        drive_clock: rtobd::drive::DriveClock::Wall,
-    };
-    let mut cycle = Cycle::new(
-        bus,
-        NoTelemetry,
-        config,
-        vec![host(1), host(2)],
-        ctl,
-        crx,
-        etx,
-    );
+    let p = format!("rtobd-noalloc-{}", std::process::id());
+    let (est_tx, est_rx) = bounded(256);
+    let (st_tx, st_rx) = bounded(16);
+    let (status_tx, _status_rx) = bounded(16);
+    let publisher = spawn_publisher(
+        (format!("{p}/estimate"), format!("{p}/estimate/event")),
+        (format!("{p}/status"), format!("{p}/status/event")),
+        est_rx,
+        st_rx,
+    )
+    .expect("shared-memory services");
+    let telemetry = DaemonTelemetry::new(status_tx, est_tx, st_tx, 2, 70.5);
+    let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(telemetry);
+    let (cycle, ctx) = (&mut rig.cycle, &rig.commands);
     cycle.enable_drives();
     ctx.send(Command::SetMode(Mode::Bilateral)).unwrap();
     for _ in 0..300 {
@@ -213,4 +134,8 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
         rtobd::rt::describe_faults(cycle.latch().flags())
     );
     assert_eq!(after - before, 0, "allocations in 5000 full cycles");
+    drop(rig);
+    publisher
+        .join()
+        .expect("publisher thread ends when the cycle's channels close");
 }

@@ -4,27 +4,19 @@
 //! Timing in a software-emulated VM is meaningless: these check behaviour only.
 #![cfg(feature = "vcan")]
 
-use crossbeam_channel::bounded;
 use rtobd::bus::{sdo_transfer, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::sdo::SdoRequest;
-use rtobd::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use rtobd::drive::cia402::state::PowerState;
-use rtobd::drive::cia402::{Cia402CstDrive, NodeId};
-use rtobd::drive::{AnyDrive, AxisStatus};
-use rtobd::filter::Discretization;
+use rtobd::drive::cia402::NodeId;
+use rtobd::drive::{AxisStatus, DriveClock};
 use rtobd::model::{JointParams, ParameterVariation};
-use rtobd::observer::ObserverConfig;
-use rtobd::rt::bringup::bring_up_cia402;
-use rtobd::rt::{
-    exact_axis_spec, AxisLimits, Command, Controller, Cycle, CycleConfig, Mode, NoTelemetry,
-    StopSpec,
-};
+use rtobd::rt::{AxisLimits, Command, Mode, NoTelemetry};
+use rtobd::testing::{Rig, RigBuilder};
 use std::io::BufRead;
 use std::process::{Child, Command as Process, Stdio};
 use std::time::Duration;
 
 const IFACE: &str = "vcan0";
-const HOST_NODE: u8 = 100;
 
 fn vcan_sim() -> std::path::PathBuf {
     if let Ok(p) = std::env::var("RTOBD_VCAN_SIM") {
@@ -153,19 +145,6 @@ fn bus() -> SocketCanBus {
     .expect("open vcan0")
 }
 
-fn startup(node: u8, host_timeout_ms: u16) -> CstStartupConfig {
-    CstStartupConfig {
-        node: NodeId::new(node).unwrap(),
-        producer_heartbeat_ms: 50,
-        host_node: NodeId::new(HOST_NODE).unwrap(),
-        host_heartbeat_timeout_ms: host_timeout_ms,
-        host_loss_reaction: HostLossReaction::FaultSignal,
-        cycle_period_us: period_us() as u32,
-        rpdo_timeout_ms: host_timeout_ms,
-        disable_unused_pdos: true,
-    }
-}
-
 /// Both simulated drives report Switch On Disabled (power stage off, no fault).
 fn assert_both_switched_off() {
     let mut b = bus();
@@ -187,82 +166,37 @@ fn statusword(bus: &mut SocketCanBus, node: u8) -> u16 {
     data.as_u16().expect("u16 statusword")
 }
 
-fn cycle(
-    bus: SocketCanBus,
-    nodes: &[u8],
-) -> (
-    Cycle<SocketCanBus, NoTelemetry>,
-    crossbeam_channel::Sender<Command>,
-) {
-    let j = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
-    let observer = ObserverConfig {
-        period_s: period_us() as f64 * 1e-6,
-        velocity_cutoff_rad_s: 6283.0,
-        dob_cutoff_rad_s: 188.5,
-        rtob_cutoff_rad_s: 188.5,
-        discretization: Discretization::ZeroOrderHold,
-    };
-    let specs: Vec<_> = nodes
-        .iter()
-        .map(|_| exact_axis_spec(&j, observer))
-        .collect();
-    let controller = Controller::new(
-        &specs,
-        &[],
-        StopSpec {
-            damping_nm_s_per_rad: 1e-3,
-            stop_cycles: 50,
-        },
-        50,
-    );
-    let incr = f64::from(j.encoder_pulses_per_rev) / std::f64::consts::TAU;
-    let rated = (j.rated_torque_motor_nm() * 1000.0).round() as u32;
-    let limits = AxisLimits {
+/// The test rig on vcan0 for `nodes`: started up over SDO (generous SDO timeout: a
+/// simulated drive in the emulated VM answers late), then the cycle, drives not yet
+/// enabled. Counts one period per SYNC (vcan-sim's clock is locked to it); limits and
+/// timeouts generous: these tests check function, not timing.
+fn vcan_rig(nodes: &[u8]) -> Rig<SocketCanBus, NoTelemetry> {
+    let mut b = RigBuilder::cia402(nodes);
+    b.period_us = period_us();
+    b.receive_fraction = 0.9;
+    b.drive_clock = DriveClock::SyncLocked;
+    b.drive_watchdog_ms = 2000;
+    b.drive_heartbeat_timeout_ms = 1000;
+    b.sdo_timeout_ns = 2_000_000_000;
+    b.overrun_storm = u32::MAX;
+    b.limits = AxisLimits {
         position_min_rad: -1e4,
         position_max_rad: 1e4,
         velocity_max_rad_s: 1e4,
         max_position_jump_rad: 100.0,
-        // Generous: a software-emulated VM misses many receive deadlines.
         feedback_missing_cycles: 100,
     };
-    let drives = nodes
-        .iter()
-        .map(|&n| {
-            (
-                AnyDrive::Cia402(
-                    Cia402CstDrive::new(NodeId::new(n).unwrap(), incr, rated, 0.6).unwrap(),
-                ),
-                limits,
-            )
-        })
-        .collect();
-    let (ctx, crx) = bounded(16);
-    let (etx, _erx) = bounded(1024);
-    let config = CycleConfig {
-        period_ns: period_us() * 1000,
-        receive_window_ns: period_us() * 900,
-        host_node: HOST_NODE,
-        host_heartbeat_period_ns: 50_000_000,
-        drive_heartbeat_timeout_ns: 1_000_000_000,
-        status_every: 100,
-        overrun_storm: u32::MAX,
-        drive_clock: rtobd::drive::DriveClock::SyncLocked,
-    };
-    (
-        Cycle::new(bus, NoTelemetry, config, drives, controller, crx, etx),
-        ctx,
-    )
+    b.build(bus(), NoTelemetry)
 }
 
 #[test]
 fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
     let _sim = Sim::start(Some(&two_drives_config()));
-    let mut b = bus();
-    for node in [1, 2] {
-        bring_up_cia402(&mut b, &startup(node, 2000), 2_000_000_000)
-            .expect("start-up plan accepted over vcan");
-    }
-    let (mut c, commands) = cycle(b, &[1, 2]);
+    let Rig {
+        cycle: mut c,
+        commands,
+        ..
+    } = vcan_rig(&[1, 2]);
     c.enable_drives();
     for _ in 0..500 {
         c.run_once();
@@ -313,9 +247,11 @@ fn drive_watchdog_removes_torque_when_the_host_stops() {
     let _sim = Sim::start(Some(&format!(
         "{SIM_CLOCK}interface = \"vcan0\"\n[[drive]]\nnode-id = 3\n"
     )));
-    let mut b = bus();
-    bring_up_cia402(&mut b, &startup(3, 2000), 2_000_000_000).unwrap();
-    let (mut c, commands) = cycle(b, &[3]);
+    let Rig {
+        cycle: mut c,
+        commands,
+        ..
+    } = vcan_rig(&[3]);
     c.enable_drives();
     commands.send(Command::SetMode(Mode::Hold)).unwrap();
     for _ in 0..500 {

@@ -16,8 +16,8 @@ import time
 
 import iceoryx2 as iox2
 
-MAX_AXES = 8
-ESTIMATE_LAYOUT_VERSION = 1
+MAX_AXES = 16
+ESTIMATE_LAYOUT_VERSION = 2
 MODES = {0: "idle", 1: "hold", 2: "bilateral", 3: "identify", 4: "fault-stop"}
 
 
@@ -41,7 +41,7 @@ class AxisEstimate(ctypes.Structure):
 
 
 class EstimateSample(ctypes.Structure):
-    """544 bytes, align 8; offsets 0, 4, 8, 16, 24, 28, 32 (axis k at 32 + 64*k)."""
+    """1056 bytes, align 8; offsets 0, 4, 8, 16, 24, 28, 32 (axis k at 32 + 64*k)."""
 
     _fields_ = [
         ("layout_version", ctypes.c_uint32),
@@ -56,11 +56,11 @@ class EstimateSample(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         # Must equal #[type_name(...)] in src/ipc/messages.rs.
-        return "rtobd::EstimateSample.v1"
+        return "rtobd::EstimateSample.v2"
 
 
 assert ctypes.sizeof(AxisEstimate) == 64
-assert ctypes.sizeof(EstimateSample) == 544 and ctypes.alignment(EstimateSample) == 8
+assert ctypes.sizeof(EstimateSample) == 1056 and ctypes.alignment(EstimateSample) == 8
 assert EstimateSample.axes.offset == 32 and EstimateSample.fault_flags.offset == 28
 
 

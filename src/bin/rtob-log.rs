@@ -36,7 +36,7 @@ RECORDING (default mode; stops after --duration or on Ctrl-C / SIGTERM):
                           loses at most the last second (the MCAP summary is written on
                           a clean stop only; readers recover the chunks without it).
     --duration S          Stop after S seconds (decimal allowed). Default: until Ctrl-C.
-    --axes N              Number of axes in the CSV (1..=8). Default: the axis count of
+    --axes N              Number of axes in the CSV (1..=16). Default: the axis count of
                           the first sample received.
     --service NAME        Estimate publish-subscribe service (default rtobd/estimate);
                           its event service is NAME/event.
@@ -394,7 +394,7 @@ mod tests {
             "--duration -1",
             "--duration x",
             "--axes 0",
-            "--axes 9",
+            "--axes 17",
             "--plot r.csv",
             "--bogus",
         ] {

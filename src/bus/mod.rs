@@ -18,7 +18,7 @@ pub use error_frame::{
 pub use load::{frame_bits_worst_case, BusLoad, BusLoadError, FrameFormat, LoadVerdict};
 pub use sdo_client::{run_sdo_plan, sdo_transfer, SdoTransferError};
 pub use sim::{SimBus, SimBusMode};
-pub use socketcan::{SocketCanBus, SocketCanConfig};
+pub use socketcan::{restart_interface, SocketCanBus, SocketCanConfig};
 
 use crate::drive::CanFrame;
 
@@ -95,7 +95,4 @@ pub trait CanBus {
 
     /// Sleep until `t_ns` on the bus clock (absolute; returns at once if it has passed).
     fn sleep_until(&mut self, t_ns: u64);
-
-    /// Try to bring a bus-off controller back without restarting the process.
-    fn recover(&mut self) -> Result<(), BusSendError>;
 }

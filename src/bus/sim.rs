@@ -9,14 +9,7 @@ use super::{
 use crate::drive::CanFrame;
 use crate::sim::drive::{DriveTruth, FrameQueue, SimDrive};
 
-/// How simulated time relates to the wall clock.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SimBusMode {
-    /// Time advances only in `sleep_until`; `receive` never waits.
-    Lockstep,
-    /// Time is CLOCK_MONOTONIC; `receive` and `sleep_until` really wait.
-    RealTime,
-}
+pub use rtobd_core::sim::SimBusMode;
 
 /// Capacity of the receive queue; beyond it frames are dropped and counted.
 pub const SIM_RX_CAPACITY: usize = 256;
@@ -208,10 +201,18 @@ impl CanBus for SimBus {
             }
         }
     }
+}
 
-    fn recover(&mut self) -> Result<(), BusSendError> {
+impl SimBus {
+    /// The simulated controller's restart (what [`super::restart_interface`] does to a
+    /// real one): sending works again, and the restart is reported as an error frame.
+    pub fn recover(&mut self) {
         self.bus_off = false;
-        Ok(())
+        if let Some(e) =
+            super::decode_error_frame(super::CAN_ERR_FLAG | super::error_class::RESTARTED, &[0; 8])
+        {
+            self.inject_error(e);
+        }
     }
 }
 
@@ -292,7 +293,12 @@ mod tests {
         assert_eq!(bus.receive(0).unwrap(), Some(BusEvent::Error(e)));
         let req = CanFrame::new(0x600, &[]).unwrap();
         assert_eq!(bus.send(&[req]), (0, Err(BusSendError::BusOff)));
-        bus.recover().unwrap();
+        bus.recover();
+        // The restart is reported as the kernel reports it: an error frame, "restarted".
+        match bus.receive(0).unwrap() {
+            Some(BusEvent::Error(e)) => assert!(e.restarted && !e.bus_off, "{e:?}"),
+            other => panic!("expected the restart, got {other:?}"),
+        }
         let many = [req; SIM_RX_CAPACITY + 10];
         assert_eq!(bus.send(&many).0, SIM_RX_CAPACITY + 10);
         assert_eq!(bus.dropped(), 10);

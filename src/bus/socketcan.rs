@@ -341,11 +341,14 @@ impl CanBus for SocketCanBus {
     fn sleep_until(&mut self, t_ns: u64) {
         sleep_until_ns(t_ns);
     }
+}
 
-    /// Restart the controller over netlink (needs CAP_NET_ADMIN). Not real-time: it talks
-    /// to the kernel over a netlink socket; the cycle calls it only after bus-off.
-    fn recover(&mut self) -> Result<(), BusSendError> {
-        let iface = CanInterface::open(&self.interface).map_err(|_| BusSendError::InterfaceDown)?;
-        iface.restart().map_err(|_| BusSendError::BusOff)
-    }
+/// Restart a bus-off CAN controller over netlink (needs CAP_NET_ADMIN), as `ip link set
+/// IFACE type can restart` does. Not real-time (it opens a netlink socket and waits for
+/// the kernel): the daemon's main thread calls it when the cycle asks
+/// ([`crate::rt::Event::BusOffRecoveryRequested`]). The kernel reports the restart with
+/// an error frame, which ends the cycle's bus-off.
+pub fn restart_interface(interface: &str) -> Result<(), BusSendError> {
+    let iface = CanInterface::open(interface).map_err(|_| BusSendError::InterfaceDown)?;
+    iface.restart().map_err(|_| BusSendError::BusOff)
 }

@@ -14,8 +14,7 @@ use crate::drive::ProtocolKind;
 use crate::model::{GearboxParams, NominalParams};
 use std::ops::Bound::{Excluded, Included};
 
-/// Largest number of axes one daemon drives.
-pub const MAX_AXES: usize = 16;
+pub use crate::wire::MAX_AXES;
 
 /// Limits of one axis, motor side.
 #[derive(Debug, Clone, Copy, PartialEq)]

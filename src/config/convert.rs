@@ -14,6 +14,15 @@ use crate::sim::{Environment, PlantConfig};
 use std::f64::consts::TAU;
 
 impl AxisSettings {
+    /// The calibration procedures' soft limits: this axis's travel and torque limits.
+    pub fn soft_limits(&self) -> crate::calib::SoftLimits {
+        crate::calib::SoftLimits {
+            position_min_rad: self.limits.position_min_rad,
+            position_max_rad: self.limits.position_max_rad,
+            torque_limit_nm: self.limits.torque_limit_nm,
+        }
+    }
+
     /// Cut-offs (rad/s), period and discretisation for [`crate::observer::JointEstimator`].
     pub fn observer_config(&self) -> ObserverConfig {
         ObserverConfig {

@@ -3,8 +3,8 @@
 use super::check::{int, name, real, real_or, required, Result};
 use super::raw::{BusKind, RawBus, RawDaemon, RawDriveClock, SimMode, StartMode};
 use super::ConfigError;
-use crate::bus::SimBusMode;
 use crate::drive::DriveClock;
+use crate::sim::SimBusMode;
 use std::ops::Bound::{Excluded, Included};
 use std::path::PathBuf;
 

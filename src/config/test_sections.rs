@@ -3,8 +3,8 @@
 
 use super::test_support::{assert_error, config_of, error_of, BASE};
 use super::{BusKind, Config, GainsSource, StartMode, StopMode};
-use crate::bus::SimBusMode;
 use crate::control::BilateralGains;
+use crate::sim::SimBusMode;
 
 const RATE: &str = "loop-rate-hz = 1000";
 const BUS: &str = "kind = \"sim\"\n";

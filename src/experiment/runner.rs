@@ -1,12 +1,13 @@
-//! Lockstep closed loop of one master/slave pair.
+//! Lockstep closed loop of one master/slave pair: each side is a simulated plant behind
+//! the daemon's per-axis step ([`AxisLoop`]), the pair closed by the bilateral law.
 
 use crate::control::{
-    AccelerationController, BilateralController, BilateralGains, BilateralOutput, CurrentCommand,
-    FrictionFeedforward,
+    BilateralController, BilateralGains, BilateralOutput, CurrentCommand, FrictionFeedforward,
 };
 use crate::model::{JointParams, NominalParams};
-use crate::observer::{JointEstimate, JointEstimator, ObserverConfig, RtobModel};
+use crate::observer::{JointEstimate, ObserverConfig, RtobModel};
 use crate::sim::{Environment, Plant, PlantConfig, Truth};
+use crate::step::{AxisLaw, AxisLoop, AxisSpec};
 
 /// One side of the pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,27 +80,35 @@ pub struct PairTrace {
     pub force_sum_true_nm: Vec<f64>,
 }
 
+impl AxisSetup {
+    /// The per-axis step's spec of this side (no hold: the pair is always bilateral).
+    pub fn axis_spec(&self, observer: &ObserverConfig) -> AxisSpec {
+        AxisSpec {
+            observer: *observer,
+            nominal: self.nominal,
+            rtob_model: self.rtob_model,
+            friction_feedforward: self.friction_feedforward,
+            hold_gravity: None,
+            hold_damping_nm_s_per_rad: 0.0,
+            current_limit_a: self.current_limit_a,
+            identify_kv_per_s: 0.0,
+            identify_accel_limit_rad_s2: 0.0,
+        }
+    }
+}
+
 struct Side {
     plant: Plant,
-    estimator: JointEstimator,
-    control: AccelerationController,
+    axis: AxisLoop,
     setup: AxisSetup,
-    held_current_a: f64,
-    held_feedforward_nm: f64,
 }
 
 impl Side {
     fn new(setup: AxisSetup, observer: &ObserverConfig) -> Self {
         Self {
             plant: Plant::new(setup.plant),
-            estimator: JointEstimator::new(observer, setup.nominal, setup.rtob_model),
-            control: AccelerationController {
-                nominal: setup.nominal,
-                current_limit_a: setup.current_limit_a,
-            },
+            axis: AxisLoop::new(&setup.axis_spec(observer)),
             setup,
-            held_current_a: 0.0,
-            held_feedforward_nm: 0.0,
         }
     }
 }
@@ -154,8 +163,8 @@ impl PairLoop {
         let est_m = self.master.estimate();
         let est_s = self.slave.estimate();
         let out = self.bilateral.update(&est_m, &est_s);
-        let cmd_m = self.master.command(&est_m, out.master_accel_rad_s2);
-        let cmd_s = self.slave.command(&est_s, out.slave_accel_rad_s2);
+        let cmd_m = self.master.command(out.master_accel_rad_s2);
+        let cmd_s = self.slave.command(out.slave_accel_rad_s2);
         let sample = PairSample {
             master: SideSample {
                 estimate: est_m,
@@ -177,24 +186,20 @@ impl PairLoop {
 
 impl Side {
     fn estimate(&mut self) -> JointEstimate {
-        self.estimator.update(
-            self.plant.encoder_rad(),
-            self.held_current_a,
-            self.held_feedforward_nm,
-        )
+        self.axis.estimate(Some(self.plant.encoder_rad()), 1)
     }
 
-    fn command(&mut self, est: &JointEstimate, accel_rad_s2: f64) -> CurrentCommand {
-        let ff = self.setup.friction_feedforward.torque_nm(est.omega_rad_s);
-        let cmd = self.control.current(accel_rad_s2, est.dob_residual_nm, ff);
-        self.held_current_a = cmd.current_a;
-        self.held_feedforward_nm = ff;
-        cmd
+    fn command(&mut self, accel_rad_s2: f64) -> CurrentCommand {
+        let out = self.axis.apply(AxisLaw::Acceleration { accel_rad_s2 });
+        CurrentCommand {
+            current_a: out.current_a,
+            saturated: out.saturated,
+        }
     }
 
     fn advance(&mut self, period_s: f64) -> Truth {
         self.plant.advance(
-            self.held_current_a,
+            self.axis.held_current_a(),
             period_s,
             &self.setup.environment,
             &self.setup.nominal,

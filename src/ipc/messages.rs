@@ -14,127 +14,17 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Maximum number of axes one sample carries. Unused entries are zero.
-pub const MAX_AXES: usize = 8;
+/// Maximum number of axes one sample carries (the daemon's axis limit). Unused entries
+/// are zero.
+pub use rtobd_core::wire::MAX_AXES;
 
 /// Value of [`EstimateSample::layout_version`] for the layout documented here.
-pub const ESTIMATE_LAYOUT_VERSION: u32 = 1;
+pub const ESTIMATE_LAYOUT_VERSION: u32 = 2;
 
 /// Value of [`StatusSample::layout_version`] for the layout documented here.
 pub const STATUS_LAYOUT_VERSION: u32 = 1;
 
-/// Operating mode, as carried in the `mode` field of both samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Mode {
-    /// Drives disabled or not commanded.
-    Idle = 0,
-    /// Gravity hold: each joint holds position against gravity.
-    Hold = 1,
-    /// Master/slave bilateral control.
-    Bilateral = 2,
-    /// Identification run (friction, gravity, inertia).
-    Identify = 3,
-    /// A fault stopped the joints; see `fault_flags`.
-    FaultStop = 4,
-}
-
-impl Mode {
-    /// All modes, in wire-value order.
-    pub const ALL: [Mode; 5] = [
-        Mode::Idle,
-        Mode::Hold,
-        Mode::Bilateral,
-        Mode::Identify,
-        Mode::FaultStop,
-    ];
-
-    /// The wire value.
-    pub const fn as_u32(self) -> u32 {
-        self as u32
-    }
-
-    /// The mode for a wire value, `None` for an unknown value.
-    pub const fn from_u32(value: u32) -> Option<Mode> {
-        match value {
-            0 => Some(Mode::Idle),
-            1 => Some(Mode::Hold),
-            2 => Some(Mode::Bilateral),
-            3 => Some(Mode::Identify),
-            4 => Some(Mode::FaultStop),
-            _ => None,
-        }
-    }
-
-    /// Lower-case name, as used in logs and recordings.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Mode::Idle => "idle",
-            Mode::Hold => "hold",
-            Mode::Bilateral => "bilateral",
-            Mode::Identify => "identify",
-            Mode::FaultStop => "fault-stop",
-        }
-    }
-}
-
-/// Bit meanings of the `fault_flags` field (both samples). Several bits may be set.
-pub mod fault {
-    /// No feedback frame from a drive within its deadline.
-    pub const FEEDBACK_LOST: u32 = 1 << 0;
-    /// A drive's CANopen heartbeat stopped.
-    pub const HEARTBEAT_LOST: u32 = 1 << 1;
-    /// A drive sent an emergency (EMCY) message.
-    pub const EMCY: u32 = 1 << 2;
-    /// The CAN controller went bus-off.
-    pub const BUS_OFF: u32 = 1 << 3;
-    /// A NaN or infinity appeared in feedback, estimates or commands.
-    pub const NON_FINITE: u32 = 1 << 4;
-    /// Position feedback jumped by more than is physically possible in one cycle.
-    pub const POSITION_JUMP: u32 = 1 << 5;
-    /// A joint left its position limits.
-    pub const LIMIT_POSITION: u32 = 1 << 6;
-    /// A joint exceeded its velocity limit.
-    pub const LIMIT_VELOCITY: u32 = 1 << 7;
-    /// A current command or measurement exceeded its limit.
-    pub const LIMIT_CURRENT: u32 = 1 << 8;
-    /// Too many real-time cycle overruns in a short window.
-    pub const OVERRUN_STORM: u32 = 1 << 9;
-    /// Emergency stop requested (hardware input or operator).
-    pub const ESTOP: u32 = 1 << 10;
-    /// Frames to the drives could not be sent.
-    pub const SEND_FAILED: u32 = 1 << 11;
-    /// A drive did not reach Operation Enabled within its grace time after enabling.
-    pub const ENABLE_TIMEOUT: u32 = 1 << 12;
-
-    /// Every defined bit with its name, lowest bit first.
-    pub const NAMES: [(u32, &str); 13] = [
-        (FEEDBACK_LOST, "FEEDBACK_LOST"),
-        (HEARTBEAT_LOST, "HEARTBEAT_LOST"),
-        (EMCY, "EMCY"),
-        (BUS_OFF, "BUS_OFF"),
-        (NON_FINITE, "NON_FINITE"),
-        (POSITION_JUMP, "POSITION_JUMP"),
-        (LIMIT_POSITION, "LIMIT_POSITION"),
-        (LIMIT_VELOCITY, "LIMIT_VELOCITY"),
-        (LIMIT_CURRENT, "LIMIT_CURRENT"),
-        (OVERRUN_STORM, "OVERRUN_STORM"),
-        (ESTOP, "ESTOP"),
-        (SEND_FAILED, "SEND_FAILED"),
-        (ENABLE_TIMEOUT, "ENABLE_TIMEOUT"),
-    ];
-
-    /// The union of all defined bits; any other bit is reserved and zero.
-    pub const ALL: u32 = (1 << 13) - 1;
-
-    /// Names of the bits set in `flags`, lowest bit first (reserved bits are ignored).
-    pub fn names(flags: u32) -> impl Iterator<Item = &'static str> {
-        NAMES
-            .iter()
-            .filter(move |(bit, _)| flags & bit != 0)
-            .map(|&(_, name)| name)
-    }
-}
+pub use rtobd_core::wire::{fault, Mode};
 
 /// One axis's state and torque estimates in one cycle. 64 bytes, align 8, all `f64`.
 ///
@@ -174,7 +64,7 @@ pub struct AxisEstimate {
 }
 
 /// The per-cycle estimate of all axes (published every real-time cycle, e.g. 1 kHz).
-/// 544 bytes, align 8.
+/// 1056 bytes, align 8.
 ///
 /// | offset | size | field |
 /// |---:|---:|---|
@@ -184,10 +74,10 @@ pub struct AxisEstimate {
 /// | 16 | 8 | `monotonic_ns: u64` (CLOCK_MONOTONIC at the cycle's wake-up, ns) |
 /// | 24 | 4 | `mode: u32` (see [`Mode`]) |
 /// | 28 | 4 | `fault_flags: u32` (see [`fault`]) |
-/// | 32 | 512 | `axes: [AxisEstimate; 8]` (axis `k` at `32 + 64*k`) |
+/// | 32 | 1024 | `axes: [AxisEstimate; 16]` (axis `k` at `32 + 64*k`) |
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtobd::EstimateSample.v1")]
+#[type_name("rtobd::EstimateSample.v2")]
 pub struct EstimateSample {
     /// [`ESTIMATE_LAYOUT_VERSION`].
     pub layout_version: u32,
@@ -353,7 +243,7 @@ mod tests {
         assert_eq!(offset_of!(AxisEstimate, friction_nm), 48);
         assert_eq!(offset_of!(AxisEstimate, torque_cmd_nm), 56);
 
-        assert_eq!(size_of::<EstimateSample>(), 544);
+        assert_eq!(size_of::<EstimateSample>(), 1056);
         assert_eq!(align_of::<EstimateSample>(), 8);
         assert_eq!(offset_of!(EstimateSample, layout_version), 0);
         assert_eq!(offset_of!(EstimateSample, axis_count), 4);
@@ -362,7 +252,7 @@ mod tests {
         assert_eq!(offset_of!(EstimateSample, mode), 24);
         assert_eq!(offset_of!(EstimateSample, fault_flags), 28);
         assert_eq!(offset_of!(EstimateSample, axes), 32);
-        assert_eq!(size_of::<[AxisEstimate; MAX_AXES]>(), 512);
+        assert_eq!(size_of::<[AxisEstimate; MAX_AXES]>(), 1024);
 
         assert_eq!(size_of::<StatusSample>(), 96);
         assert_eq!(align_of::<StatusSample>(), 8);
@@ -401,29 +291,6 @@ mod tests {
             status,
             format!("rtobd::StatusSample.v{STATUS_LAYOUT_VERSION}")
         );
-    }
-
-    #[test]
-    fn mode_round_trips_and_rejects_unknown_values() {
-        for (k, m) in Mode::ALL.iter().enumerate() {
-            assert_eq!(m.as_u32(), k as u32);
-            assert_eq!(Mode::from_u32(k as u32), Some(*m));
-        }
-        assert_eq!(Mode::from_u32(5), None);
-        assert_eq!(Mode::FaultStop.name(), "fault-stop");
-    }
-
-    #[test]
-    fn fault_bits_are_distinct_and_named() {
-        let mut union = 0;
-        for (bit, _) in fault::NAMES {
-            assert_eq!(bit.count_ones(), 1);
-            assert_eq!(union & bit, 0, "bit {bit:#x} defined twice");
-            union |= bit;
-        }
-        assert_eq!(union, fault::ALL);
-        let names: Vec<_> = fault::names(fault::EMCY | fault::ESTOP | (1 << 20)).collect();
-        assert_eq!(names, ["EMCY", "ESTOP"]);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //!
 //! | topic | payload | publish-subscribe service | event service | subscriber buffer |
 //! |---|---|---|---|---|
-//! | estimates | [`EstimateSample`] (544 B) | `rtobd/estimate` | `rtobd/estimate/event` | 32 samples |
+//! | estimates | [`EstimateSample`] (1056 B) | `rtobd/estimate` | `rtobd/estimate/event` | 32 samples |
 //! | status | [`StatusSample`] (96 B) | `rtobd/status` | `rtobd/status/event` | 4 samples |
 //!
 //! Both publish-subscribe services have history 0 (a new reader sees only new samples),

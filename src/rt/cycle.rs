@@ -16,6 +16,7 @@ use crate::drive::cia402::NodeId;
 use crate::drive::{
     AnyDrive, CanFrame, Consumed, DriveClock, DriveProtocol, PowerRequest, ProtocolKind,
 };
+use crate::wire::MAX_AXES;
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 
 /// Commands to the real-time thread.
@@ -87,6 +88,12 @@ pub enum Event {
         classes: u32,
         cycle: u64,
     },
+    /// The bus is off: restart the controller (outside the real-time thread, e.g.
+    /// [`crate::bus::restart_interface`]). Sent at bus-off and once a second while it
+    /// lasts; the restart clears it when the bus reports it.
+    BusOffRecoveryRequested {
+        cycle: u64,
+    },
     Stopped {
         cycle: u64,
     },
@@ -100,7 +107,10 @@ pub struct LoopStats {
     pub skipped_periods: u64,
     pub missed_feedback: u64,
     pub dropped_events: u64,
+    /// Batches of frames the bus refused (SYNC + heartbeat, or the commands).
     pub send_failures: u64,
+    /// Receive calls that failed (socket errors, not timeouts).
+    pub receive_failures: u64,
     pub saturated_commands: u64,
     pub wakeup_latency: Histogram,
     pub compute: Histogram,
@@ -171,6 +181,10 @@ struct AxisLink {
     enable_deadline_ns: Option<u64>,
 }
 
+/// Cycles in a row whose frames could not all be sent before [`fault::SEND_FAILED`]
+/// latches (one refused batch, e.g. a full transmit queue, is counted, not a fault).
+const SEND_FAILURES_FAULT: u32 = 3;
+
 /// SYNC times awaiting their answer, oldest first (fixed capacity: when full, the
 /// oldest is dropped as never to be answered).
 #[derive(Debug, Clone, Copy, Default)]
@@ -231,6 +245,10 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     last_woke_ns: Option<u64>,
     elapsed_periods: u32,
     bus_off: bool,
+    send_failed_this_cycle: bool,
+    send_failures_in_row: u32,
+    /// Cycles in bus-off so far (recovery is requested every second of them).
+    bus_off_cycles: u64,
     disabled: bool,
     stop_requested: bool,
     /// Time of the previous exchange (its SYNC) on the drives' clock, ns.
@@ -294,6 +312,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 missed_feedback: 0,
                 dropped_events: 0,
                 send_failures: 0,
+                receive_failures: 0,
                 saturated_commands: 0,
                 wakeup_latency: Histogram::default(),
                 compute: Histogram::default(),
@@ -307,6 +326,9 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             last_woke_ns: None,
             elapsed_periods: 1,
             bus_off: false,
+            send_failed_this_cycle: false,
+            send_failures_in_row: 0,
+            bus_off_cycles: 0,
             disabled: true,
             stop_requested: false,
             prev_sync_ns: match config.drive_clock {
@@ -609,6 +631,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             let (_, r) = self.bus.send(&self.frames);
             if r.is_err() {
                 self.stats.send_failures += 1;
+                self.send_failed_this_cycle = true;
             } else if self.config.drive_clock == DriveClock::SyncLocked {
                 for a in self.axes.iter_mut().filter(|a| a.heartbeat.is_some()) {
                     a.unanswered.push(sync_ns);
@@ -629,7 +652,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 Ok(Some(ev)) => self.consume_event(ev, sync_ns),
                 Ok(None) => break,
                 Err(_) => {
-                    self.stats.send_failures += 1;
+                    self.stats.receive_failures += 1;
                     break;
                 }
             }
@@ -689,7 +712,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
     fn compute_and_send(&mut self, now_ns: u64) {
         let since_start = now_ns.saturating_sub(self.started_ns);
         let period = self.config.period_ns.max(1);
-        let mut sample_periods = [0u32; 32];
+        let mut sample_periods = [0u32; MAX_AXES];
         for (i, a) in self.axes.iter_mut().enumerate() {
             let fresh = a.got_position;
             self.theta[i] = fresh.then(|| a.drive.feedback().position_rad);
@@ -700,7 +723,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                         .clamp(1, u64::from(u32::MAX)) as u32
                 });
                 a.last_sample_sync_ns = Some(a.sample_sync_ns);
-                sample_periods[i.min(31)] = p;
+                sample_periods[i] = p;
                 self.controller.note_sample_periods(i, p);
             } else {
                 self.stats.missed_feedback += 1;
@@ -708,7 +731,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
         self.controller.step(&self.theta, &mut self.outputs);
         // Supervision.
-        let mut raised = [0u32; 32];
+        let mut raised = [0u32; MAX_AXES];
         for (i, a) in self.axes.iter_mut().enumerate() {
             let fb = a.drive.feedback();
             let heartbeat_lost = match a.heartbeat.as_ref().map(|h| h.status(now_ns / 1000)) {
@@ -727,7 +750,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 drive_fault: !self.disabled && (fb.fault || a.emcy_seen),
                 heartbeat_lost,
                 command_nm: o.torque_nm,
-                sample_periods: sample_periods[i.min(31)],
+                sample_periods: sample_periods[i],
                 estimate_finite: e.dob_nm.is_finite()
                     && e.rtob_nm.is_finite()
                     && e.omega_rad_s.is_finite(),
@@ -750,7 +773,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             } else {
                 a.supervisor.check(&obs, self.elapsed_periods)
             };
-            raised[i.min(31)] = f;
+            raised[i] = f;
             if o.saturated {
                 self.stats.saturated_commands += 1;
             }
@@ -762,9 +785,18 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
         if self.bus_off {
             self.raise(fault::BUS_OFF, None);
-            if self.bus.recover().is_ok() {
-                self.bus_off = false;
+            // Recovery (a netlink restart) is not real-time work: ask for it, once at
+            // bus-off and then once a second while it lasts. The bus reports the restart
+            // with an error frame, which clears `bus_off`.
+            let every = (1_000_000_000 / self.config.period_ns.max(1)).max(1);
+            if self.bus_off_cycles.is_multiple_of(every) {
+                self.emit(Event::BusOffRecoveryRequested {
+                    cycle: self.stats.cycles,
+                });
             }
+            self.bus_off_cycles += 1;
+        } else {
+            self.bus_off_cycles = 0;
         }
         if self.controller.stop_complete() && !self.disabled {
             self.disable_drives();
@@ -789,6 +821,17 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         let (_, r) = self.bus.send(&self.frames);
         if r.is_err() {
             self.stats.send_failures += 1;
+            self.send_failed_this_cycle = true;
+        }
+        // Commands that do not reach the drives for several cycles in a row: a fault (the
+        // drives' own deadlines stop them too, but the operator must hear it from here).
+        if std::mem::take(&mut self.send_failed_this_cycle) {
+            self.send_failures_in_row += 1;
+            if self.send_failures_in_row >= SEND_FAILURES_FAULT {
+                self.raise(fault::SEND_FAILED, None);
+            }
+        } else {
+            self.send_failures_in_row = 0;
         }
         let mode = self.controller.mode();
         self.telemetry.on_cycle(

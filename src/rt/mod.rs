@@ -1,16 +1,17 @@
-//! The real-time layer: the control law over all axes ([`controller`]), safety
-//! supervision ([`safety`]), loop timing ([`histogram`]) and the cycle over a CAN bus
-//! ([`cycle`]).
+//! The real-time layer: the cycle over a CAN bus ([`cycle`]), loop timing
+//! ([`histogram`]), scheduling ([`sched`]) and the drives' start-up ([`bringup`]); the
+//! control law over all axes ([`controller`]) and safety supervision ([`safety`]) are the
+//! pure core's, re-exported here.
 //!
 //! Real-time rules: after construction nothing here allocates, locks or logs; commands
 //! and events cross to other threads through bounded channels with `try_*` calls.
 
 pub mod bringup;
-pub mod controller;
 pub mod cycle;
 pub mod histogram;
-pub mod safety;
 pub mod sched;
+
+pub use rtobd_core::{controller, safety};
 
 pub use controller::{
     exact_axis_spec, AxisOutput, AxisSpec, Controller, IdentifyCommand, Mode, PairSpec, StopSpec,

@@ -1,24 +1,22 @@
-//! A single-axis lockstep loop for the closed-loop tests: plant -> estimator ->
-//! acceleration controller, the same order the daemon's cycle uses.
+//! A single-axis lockstep loop for the closed-loop tests: a simulated plant behind the
+//! daemon's per-axis step ([`AxisLoop`]), in the order the daemon's cycle runs it.
 
 #![allow(dead_code)]
 
-use rtobd::control::{AccelerationController, CurrentCommand};
+use rtobd::control::{CurrentCommand, FrictionFeedforward};
 use rtobd::filter::Discretization;
-use rtobd::model::{JointParams, NominalParams};
-use rtobd::observer::{JointEstimate, JointEstimator, ObserverConfig, RtobModel};
+use rtobd::model::{FrictionParams, JointParams, NominalParams};
+use rtobd::observer::{JointEstimate, ObserverConfig, RtobModel};
 use rtobd::sim::{Environment, Plant, PlantConfig, Truth};
+use rtobd::step::{AxisLaw, AxisLoop, AxisSpec};
 use rtobd::units::hz_to_rad_s;
 
 pub struct Axis {
     pub plant: Plant,
-    pub estimator: JointEstimator,
-    pub control: AccelerationController,
+    pub axis: AxisLoop,
     pub env: Environment,
     pub nominal: NominalParams,
     pub period_s: f64,
-    held_a: f64,
-    held_ff_nm: f64,
     truth: Truth,
 }
 
@@ -38,6 +36,7 @@ pub fn exact_model(joint: &JointParams) -> RtobModel {
 }
 
 impl Axis {
+    /// Nominal: the paper's motor; 5 A current limit; no friction feedforward.
     pub fn new(
         plant: PlantConfig,
         obs: ObserverConfig,
@@ -47,59 +46,75 @@ impl Axis {
         let nominal = NominalParams::paper_default();
         let mut plant = Plant::new(plant);
         let truth = plant.advance(0.0, obs.period_s, &env, &nominal);
+        let spec = AxisSpec {
+            observer: obs,
+            nominal,
+            rtob_model: model,
+            friction_feedforward: FrictionFeedforward {
+                enabled: false,
+                model: FrictionParams::NONE,
+                sign_smoothing_rad_s: 0.05,
+            },
+            hold_gravity: None,
+            hold_damping_nm_s_per_rad: 0.0,
+            current_limit_a: 5.0,
+            identify_kv_per_s: 200.0,
+            identify_accel_limit_rad_s2: 2000.0,
+        };
         Self {
             plant,
-            estimator: JointEstimator::new(&obs, nominal, model),
-            control: AccelerationController {
-                nominal,
-                current_limit_a: 5.0,
-            },
+            axis: AxisLoop::new(&spec),
             env,
             nominal,
             period_s: obs.period_s,
-            held_a: 0.0,
-            held_ff_nm: 0.0,
             truth,
         }
     }
 
-    /// One cycle: `law(estimate) -> (acceleration reference, feedforward torque)`.
-    /// Returns the estimate and the truth of the same sampling instant.
-    pub fn step(
+    /// The same axis with this friction feedforward in its acceleration control.
+    pub fn with_friction_feedforward(mut self, ff: FrictionFeedforward) -> Self {
+        let mut spec = *self.axis.spec();
+        spec.friction_feedforward = ff;
+        self.axis = AxisLoop::new(&spec);
+        self
+    }
+
+    /// One cycle of `law`, decided from this cycle's estimate. Returns the estimate and
+    /// the truth of the same sampling instant, and the command.
+    fn cycle(
         &mut self,
-        law: impl FnOnce(&JointEstimate) -> (f64, f64),
+        law: impl FnOnce(&JointEstimate) -> AxisLaw,
     ) -> (JointEstimate, Truth, CurrentCommand) {
-        let est = self
-            .estimator
-            .update(self.plant.encoder_rad(), self.held_a, self.held_ff_nm);
-        let (acc, ff) = law(&est);
-        let cmd = self.control.current(acc, est.dob_residual_nm, ff);
-        self.held_a = cmd.current_a;
-        self.held_ff_nm = ff;
+        let est = self.axis.estimate(Some(self.plant.encoder_rad()), 1);
+        let out = self.axis.apply(law(&est));
         let truth = self.truth;
         self.truth = self
             .plant
-            .advance(cmd.current_a, self.period_s, &self.env, &self.nominal);
+            .advance(out.current_a, self.period_s, &self.env, &self.nominal);
+        let cmd = CurrentCommand {
+            current_a: out.current_a,
+            saturated: out.saturated,
+        };
         (est, truth, cmd)
     }
-}
 
-impl Axis {
+    /// One cycle of acceleration control with the DOB: `law(estimate) -> acceleration
+    /// reference`.
+    pub fn step(
+        &mut self,
+        law: impl FnOnce(&JointEstimate) -> f64,
+    ) -> (JointEstimate, Truth, CurrentCommand) {
+        self.cycle(|e| AxisLaw::Acceleration {
+            accel_rad_s2: law(e),
+        })
+    }
+
     /// One cycle of direct torque control (no DOB): `law(estimate) -> motor torque`.
     pub fn step_torque(
         &mut self,
         law: impl FnOnce(&JointEstimate) -> f64,
     ) -> (JointEstimate, Truth) {
-        let est = self
-            .estimator
-            .update(self.plant.encoder_rad(), self.held_a, 0.0);
-        let cmd = self.control.torque_to_current(law(&est));
-        self.held_a = cmd.current_a;
-        self.held_ff_nm = 0.0;
-        let truth = self.truth;
-        self.truth = self
-            .plant
-            .advance(cmd.current_a, self.period_s, &self.env, &self.nominal);
+        let (est, truth, _) = self.cycle(|e| AxisLaw::Torque { torque_nm: law(e) });
         (est, truth)
     }
 }

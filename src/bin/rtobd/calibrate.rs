@@ -19,7 +19,7 @@ use rtobd::calib::file::{
 use rtobd::calib::{
     describe_plan, run_friction, run_gravity, run_inertia, verify, CalibAxis, CalibError,
     CycleCalibAxis, FrictionPlan, FrictionResult, GravityPlan, GravityResult, Guard, InertiaPlan,
-    InertiaResult, SoftLimits, VerifyPlan, VerifyResult,
+    InertiaResult, VerifyPlan, VerifyResult,
 };
 use rtobd::config::{AxisSettings, BusKind, Config};
 use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::telemetry::{start_telemetry, StatusSnapshot};
+use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot};
 
 static ABORT: AtomicBool = AtomicBool::new(false);
 
@@ -147,7 +147,7 @@ struct Plans {
 }
 
 fn plans(ax: &AxisSettings, o: &Options) -> Plans {
-    let limits = SoftLimits::from_axis(ax);
+    let limits = ax.soft_limits();
     let rated = ax.rated_torque_motor_nm();
     let ratio = ax.gearbox.ratio;
     let mid = 0.5 * (limits.position_min_rad + limits.position_max_rad);
@@ -222,7 +222,7 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
     }
     let ax = cfg.axes[index].clone();
     let plans = plans(&ax, &opts);
-    let limits = SoftLimits::from_axis(&ax);
+    let limits = ax.soft_limits();
     let (do_f, do_g, do_i) = opts.what;
     print!(
         "{}",
@@ -457,7 +457,7 @@ fn calibrate(
     let out = opts.out.as_path();
     let (gplan, fplan) = (&plans.gravity, &plans.friction);
     let plot = opts.plot;
-    let limits = SoftLimits::from_axis(ax);
+    let limits = ax.soft_limits();
     let mut file = CalibrationFile {
         date: today_utc(),
         axis: ax.name.clone(),

@@ -2,9 +2,9 @@
 //! the reply. Only root, the daemon's own user, or members of `command-group` may command;
 //! the kernel names the peer (`SO_PEERCRED`).
 
-use crate::telemetry::StatusSnapshot;
 use crossbeam_channel::{bounded, Receiver, Sender};
 use rtobd::daemon::control::{parse_request, Request};
+use rtobd::daemon::telemetry::StatusSnapshot;
 use rtobd::rt::{describe_faults, Command, CommandRefusal};
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::AsRawFd;
@@ -66,7 +66,7 @@ impl SharedStatus {
         };
         let us = |ns: u64| ns as f64 / 1000.0;
         format!(
-            "ok\ncycles: {}\noverruns: {} ({} periods skipped)\nmissed feedback: {}\nsend failures: {}\nsaturated commands: {}\n\
+            "ok\ncycles: {}\noverruns: {} ({} periods skipped)\nmissed feedback: {}\nsend failures: {}\nreceive failures: {}\nsaturated commands: {}\n\
              dropped events: {}\ndropped status: {}\nwake-up latency us: p50 {:.0} p90 {:.0} p99 {:.0} max {:.0}\n\
              compute time us: p50 {:.1} p99 {:.1} max {:.1}\n",
             s.cycle,
@@ -74,6 +74,7 @@ impl SharedStatus {
             s.skipped_periods,
             s.missed_feedback,
             s.send_failures,
+            s.receive_failures,
             s.saturated_commands,
             s.dropped_events,
             s.dropped_status,

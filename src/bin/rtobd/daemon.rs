@@ -7,11 +7,11 @@
 
 use crate::control_server::{ControlServer, SharedStatus};
 use crate::notify::Notifier;
-use crate::telemetry::{start_telemetry, StatusSnapshot};
 use crossbeam_channel::{bounded, Receiver};
 use rtobd::bus::{CanBus, SimBus, SocketCanBus};
 use rtobd::config::{BusKind, Config};
 use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
+use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot};
 use rtobd::drive::AxisStatus;
 use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
@@ -159,6 +159,7 @@ fn run_on<B: CanBus + Send + 'static>(
         (false, Instant::now(), 0u64, 0u64);
     let mut storm = false;
     let mut overrun_log = OverrunLog::default();
+    let can_interface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
     let mut last_status = None;
     loop {
         let stop_now = SIGNALLED.load(Ordering::Relaxed)
@@ -170,7 +171,7 @@ fn run_on<B: CanBus + Send + 'static>(
             notifier.send("STOPPING=1");
             shutdown_sent = cmd_tx.send(Command::Shutdown).is_ok();
         }
-        drain_events(&ev_rx, &server, &mut overrun_log);
+        drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
         while let Ok(s) = status_rx.try_recv() {
             if opts.print && last_print.elapsed() >= Duration::from_millis(500) {
                 last_print = Instant::now();
@@ -199,7 +200,7 @@ fn run_on<B: CanBus + Send + 'static>(
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    drain_events(&ev_rx, &server, &mut overrun_log);
+    drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
     if let Some(s) = last_status {
         info!(
             cycles = s.cycle,
@@ -230,7 +231,15 @@ struct OverrunLog {
     folded: u64,
 }
 
-fn drain_events(rx: &Receiver<Event>, server: &ControlServer, overruns: &mut OverrunLog) {
+/// The loop's events, on the main thread: replies to the control socket, logs, and the
+/// bus-off recovery the loop asks for (`can_interface`: the SocketCAN interface, None
+/// for the simulated bus).
+fn drain_events(
+    rx: &Receiver<Event>,
+    server: &ControlServer,
+    overruns: &mut OverrunLog,
+    can_interface: Option<&str>,
+) {
     while let Ok(e) = rx.try_recv() {
         match e {
             Event::CommandDone { command, result } => {
@@ -281,6 +290,18 @@ fn drain_events(rx: &Receiver<Event>, server: &ControlServer, overruns: &mut Ove
                 }
             }
             Event::BusError { classes, cycle } => warn!(cycle, classes, "CAN error frame"),
+            Event::BusOffRecoveryRequested { cycle } => match can_interface {
+                Some(iface) => match rtobd::bus::restart_interface(iface) {
+                    Ok(()) => warn!(cycle, iface, "CAN bus-off: controller restarted"),
+                    Err(e) => error!(
+                        cycle,
+                        iface,
+                        "CAN bus-off: controller restart failed ({e:?}); needs CAP_NET_ADMIN, or \
+                         `ip link set {iface} type can restart-ms 100`"
+                    ),
+                },
+                None => warn!(cycle, "bus-off on the simulated bus"),
+            },
             Event::Stopped { cycle } => info!(cycle, "cycle stopped"),
         }
     }

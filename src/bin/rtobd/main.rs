@@ -7,7 +7,6 @@ mod daemon;
 mod experiment;
 mod notify;
 mod sim;
-mod telemetry;
 
 const USAGE: &str = "\
 usage: rtobd [--config FILE] [--duration S] [--print]

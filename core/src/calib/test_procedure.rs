@@ -208,24 +208,16 @@ fn plan_text_says_what_moves() {
     assert!(s.contains("master") && s.contains("20, 40, 70, 100"), "{s}");
 }
 
-/// A real failed fit (one speed only: Coulomb and viscous inseparable) must leave the
-/// existing good file untouched.
+/// One speed only: Coulomb and viscous are inseparable, and the fit says so (the file
+/// side, that such an outcome leaves a good file untouched, is rtobd's `calib::file`).
 #[test]
-fn failed_fit_keeps_existing_file() {
+fn a_single_speed_friction_run_is_refused_by_the_fit() {
     let mut axis = axis_with(joint());
     let mut guard = Guard::new(limits());
     let mut plan = FrictionPlan::default_at(-50.0, rated());
     plan.speeds_rad_s = vec![40.0];
     let outcome = run_friction(&mut axis, &plan, &mut guard);
     assert!(matches!(outcome, Err(CalibError::Fit(_))), "{outcome:?}");
-    let dir = std::env::temp_dir().join(format!("rtobd-calib-fail-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("master.toml");
-    std::fs::write(&path, "good = true\n").unwrap();
-    let file = outcome.map(|_| unreachable!("fit failed"));
-    assert!(!super::super::file::commit(&path, &file).unwrap());
-    assert_eq!(std::fs::read_to_string(&path).unwrap(), "good = true\n");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// With slow speeds and a given w_s the Stribeck rise is fitted too. Measured here: F_s

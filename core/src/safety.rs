@@ -5,42 +5,7 @@
 //! still present. What the daemon does on a fault (safe stop, then disable) is decided by
 //! the cycle; this module only decides *whether* it is faulted and why.
 
-/// Fault flag bits. The numbers are the shared-memory wire format
-/// ([`crate::ipc::fault`]); a test keeps the two in step.
-pub mod fault {
-    pub const FEEDBACK_LOST: u32 = 1 << 0;
-    pub const HEARTBEAT_LOST: u32 = 1 << 1;
-    /// The drive reports a fault (statusword, EMCY, MIT status).
-    pub const DRIVE_FAULT: u32 = 1 << 2;
-    pub const BUS_OFF: u32 = 1 << 3;
-    pub const NON_FINITE: u32 = 1 << 4;
-    pub const POSITION_JUMP: u32 = 1 << 5;
-    pub const LIMIT_POSITION: u32 = 1 << 6;
-    pub const LIMIT_VELOCITY: u32 = 1 << 7;
-    /// Bit 8 (current limit) is not a fault here: commands are clamped and counted.
-    pub const OVERRUN_STORM: u32 = 1 << 9;
-    pub const ESTOP: u32 = 1 << 10;
-    pub const SEND_FAILED: u32 = 1 << 11;
-    /// A drive did not reach Operation Enabled within its grace time after enabling.
-    pub const ENABLE_TIMEOUT: u32 = 1 << 12;
-
-    /// Names for messages, indexed by bit.
-    pub const NAMES: [&str; 13] = [
-        "feedback lost",
-        "drive heartbeat lost",
-        "drive fault (EMCY)",
-        "CAN bus-off",
-        "non-finite value",
-        "position jump",
-        "position limit",
-        "velocity limit",
-        "current limit",
-        "overrun storm",
-        "emergency stop",
-        "CAN send failed",
-        "drive did not enable in time",
-    ];
-}
+pub use crate::wire::fault;
 
 /// Limits of one axis, motor side.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -221,10 +186,7 @@ impl FaultLatch {
 
 /// Human-readable list of fault flags (not real-time: allocates).
 pub fn describe_faults(flags: u32) -> String {
-    let names: Vec<&str> = (0..fault::NAMES.len())
-        .filter(|b| flags & (1 << b) != 0)
-        .map(|b| fault::NAMES[b])
-        .collect();
+    let names: Vec<&str> = fault::descriptions(flags).collect();
     if names.is_empty() {
         "none".into()
     } else {
@@ -371,47 +333,6 @@ mod tests {
         assert_eq!(
             describe_faults(fault::BUS_OFF | fault::ESTOP),
             "CAN bus-off, emergency stop"
-        );
-    }
-
-    #[test]
-    fn bits_match_the_wire_format() {
-        use crate::ipc::fault as w;
-        assert_eq!(
-            [
-                fault::FEEDBACK_LOST,
-                fault::HEARTBEAT_LOST,
-                fault::DRIVE_FAULT,
-                fault::BUS_OFF,
-                fault::NON_FINITE
-            ],
-            [
-                w::FEEDBACK_LOST,
-                w::HEARTBEAT_LOST,
-                w::EMCY,
-                w::BUS_OFF,
-                w::NON_FINITE
-            ]
-        );
-        assert_eq!(
-            [
-                fault::POSITION_JUMP,
-                fault::LIMIT_POSITION,
-                fault::LIMIT_VELOCITY,
-                fault::OVERRUN_STORM,
-                fault::ESTOP,
-                fault::SEND_FAILED,
-                fault::ENABLE_TIMEOUT
-            ],
-            [
-                w::POSITION_JUMP,
-                w::LIMIT_POSITION,
-                w::LIMIT_VELOCITY,
-                w::OVERRUN_STORM,
-                w::ESTOP,
-                w::SEND_FAILED,
-                w::ENABLE_TIMEOUT
-            ]
         );
     }
 }

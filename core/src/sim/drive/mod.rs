@@ -1,7 +1,7 @@
 //! Simulated motor drives: a [`Plant`](super::Plant) behind a CAN protocol server
 //! (pure: frames in, frames out, time passed in as microseconds).
 //!
-//! The in-process sim bus (`crate::bus::SimBus`) and the `vcan-sim` binary host the same
+//! The in-process sim bus (`rtobd::bus::SimBus`) and the `vcan-sim` binary host the same
 //! drives, so a test cannot tell which one it talks to, and neither can rtobd.
 
 pub mod cia402;

@@ -48,9 +48,13 @@ impl AccelerationController {
         dob_nm: f64,
         feedforward_nm: f64,
     ) -> CurrentCommand {
-        self.torque_to_current(
-            self.nominal.inertia_kg_m2 * accel_ref_rad_s2 + dob_nm + feedforward_nm,
-        )
+        self.torque_to_current(self.torque_nm(accel_ref_rad_s2, dob_nm, feedforward_nm))
+    }
+
+    /// The torque before limiting, `J_n*acc_ref + tau_dis_hat + tau_ff`, N*m.
+    /// Real-time safe.
+    pub fn torque_nm(&self, accel_ref_rad_s2: f64, dob_nm: f64, feedforward_nm: f64) -> f64 {
+        self.nominal.inertia_kg_m2 * accel_ref_rad_s2 + dob_nm + feedforward_nm
     }
 
     /// Direct torque command (gravity hold, idle) through the same limit. Real-time safe.

@@ -15,6 +15,16 @@ mod plant;
 mod rng;
 
 pub use clock::{ClockMode, SimClock};
+
+/// How the in-process simulated bus's time relates to the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimBusMode {
+    /// Time advances only when the loop sleeps; receiving never waits.
+    Lockstep,
+    /// Time is CLOCK_MONOTONIC; receiving and sleeping really wait.
+    RealTime,
+}
+
 pub use environment::{Disturbance, Environment, EnvironmentTorques, Hand, Wall};
 pub use plant::{Plant, PlantConfig, Truth};
 pub use rng::Rng;

@@ -183,7 +183,7 @@ mod tests {
 
     #[test]
     fn shipped_eds_is_the_generated_one() {
-        let shipped = include_str!("../../../../vcan-sim/rtobd-sim-cia402.eds");
+        let shipped = include_str!("../../../../../vcan-sim/rtobd-sim-cia402.eds");
         assert!(
             shipped == eds(),
             "vcan-sim/{EDS_FILE_NAME} is stale: regenerate it with \

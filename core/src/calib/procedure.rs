@@ -1,15 +1,15 @@
 //! Calibration procedures on one axis, cycle by cycle, with soft limits every cycle.
 
 use super::CalibError;
-use crate::config::AxisSettings;
-use crate::control::AccelerationController;
+use crate::control::FrictionFeedforward;
 use crate::ident::{
     fit_friction_gravity, fit_gravity, fit_inertia_from_ramp, FrictionFit, FrictionFitOptions,
     GravityFit, IdentError,
 };
 use crate::model::{FrictionParams, GravityModel, JointParams, NominalParams};
-use crate::observer::{JointEstimate, JointEstimator, ObserverConfig, RtobModel};
+use crate::observer::{JointEstimate, ObserverConfig, RtobModel};
 use crate::sim::{Environment, Plant, PlantConfig};
+use crate::step::{AxisLaw, AxisLoop, AxisSpec};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -62,15 +62,13 @@ pub trait CalibAxis {
     }
 }
 
-/// A lockstep simulated axis: plant -> estimator -> acceleration controller.
+/// A lockstep simulated axis: plant -> the per-axis step ([`AxisLoop`]), as in the
+/// daemon, without its bus: rest is zero torque (no hold gravity, no damping).
 pub struct SimCalibAxis {
     plant: Plant,
-    estimator: JointEstimator,
-    observer: ObserverConfig,
-    control: AccelerationController,
+    axis: AxisLoop,
     env: Environment,
     ratio: f64,
-    held_a: f64,
     last_torque_nm: f64,
 }
 
@@ -84,30 +82,28 @@ impl SimCalibAxis {
         rtob_model: RtobModel,
     ) -> Self {
         let ratio = plant.joint.gearbox.ratio;
+        let spec = AxisSpec {
+            observer,
+            nominal,
+            rtob_model,
+            friction_feedforward: FrictionFeedforward {
+                enabled: false,
+                model: FrictionParams::NONE,
+                sign_smoothing_rad_s: 0.05,
+            },
+            hold_gravity: None,
+            hold_damping_nm_s_per_rad: 0.0,
+            current_limit_a,
+            identify_kv_per_s: KV_PER_S,
+            identify_accel_limit_rad_s2: 2000.0,
+        };
         Self {
             plant: Plant::new(plant),
-            estimator: JointEstimator::new(&observer, nominal, rtob_model),
-            observer,
-            control: AccelerationController {
-                nominal,
-                current_limit_a,
-            },
+            axis: AxisLoop::new(&spec),
             env: Environment::default(),
             ratio,
-            held_a: 0.0,
             last_torque_nm: 0.0,
         }
-    }
-
-    /// The configured axis's simulated plant (`[axis.sim]`) and observers, free motion.
-    pub fn from_axis(axis: &AxisSettings) -> Self {
-        Self::new(
-            axis.plant_config(),
-            axis.observer_config(),
-            axis.nominal(),
-            axis.limits.current_limit_a,
-            axis.rtob_model(),
-        )
     }
 
     /// The simulated joint's true parameters.
@@ -122,35 +118,33 @@ impl CalibAxis for SimCalibAxis {
         accel_ref_rad_s2: Option<f64>,
         torque_nm: Option<f64>,
     ) -> Option<JointEstimate> {
-        let est = self
-            .estimator
-            .update(self.plant.encoder_rad(), self.held_a, 0.0);
-        let torque = match (accel_ref_rad_s2, torque_nm) {
-            (Some(a), _) => self.control.nominal.inertia_kg_m2 * a + est.dob_residual_nm,
-            (None, Some(t)) => t,
-            (None, None) => 0.0,
+        let law = match (accel_ref_rad_s2, torque_nm) {
+            (Some(accel_rad_s2), _) => AxisLaw::Acceleration { accel_rad_s2 },
+            (None, Some(torque_nm)) => AxisLaw::Torque { torque_nm },
+            (None, None) => AxisLaw::Hold,
         };
-        self.last_torque_nm = torque;
-        self.held_a = self.control.torque_to_current(torque).current_a;
-        let nominal = self.control.nominal;
+        let out = self.axis.step(Some(self.plant.encoder_rad()), law);
+        self.last_torque_nm = out.requested_torque_nm;
+        let spec = self.axis.spec();
+        let (period_s, nominal) = (spec.observer.period_s, spec.nominal);
         self.plant
-            .advance(self.held_a, self.observer.period_s, &self.env, &nominal);
-        Some(est)
+            .advance(out.current_a, period_s, &self.env, &nominal);
+        Some(out.estimate)
     }
     fn period_s(&self) -> f64 {
-        self.observer.period_s
+        self.axis.spec().observer.period_s
     }
     fn gear_ratio(&self) -> f64 {
         self.ratio
     }
     fn nominal(&self) -> NominalParams {
-        self.control.nominal
+        self.axis.spec().nominal
     }
     fn last_torque_nm(&self) -> f64 {
         self.last_torque_nm
     }
     fn set_rtob_model(&mut self, model: RtobModel) {
-        self.estimator = JointEstimator::new(&self.observer, self.control.nominal, model);
+        self.axis.set_rtob_model(model);
     }
 }
 
@@ -164,15 +158,6 @@ pub struct SoftLimits {
 }
 
 impl SoftLimits {
-    /// The axis's configured limits.
-    pub fn from_axis(axis: &AxisSettings) -> Self {
-        Self {
-            position_min_rad: axis.limits.position_min_rad,
-            position_max_rad: axis.limits.position_max_rad,
-            torque_limit_nm: axis.limits.torque_limit_nm,
-        }
-    }
-
     fn check_position(&self, position_rad: f64) -> Result<(), CalibError> {
         if (self.position_min_rad..=self.position_max_rad).contains(&position_rad) {
             Ok(())

@@ -1,15 +1,12 @@
 //! The daemon's telemetry sink: runs in the real-time thread, so it only copies into
 //! preallocated storage and uses `try_send` (a full channel drops the status, counted).
 
-use crossbeam_channel::{Receiver, Sender};
-use rtobd::ipc::{
+use crate::ipc::{
     AxisEstimate, EstimatePublisher, EstimateSample, ServiceNames, StatusPublisher, StatusSample,
     MAX_AXES,
 };
-use rtobd::rt::{AxisOutput, FaultLatch, LoopStats, Mode, Telemetry};
-
-/// Most axes a status snapshot carries.
-pub const STATUS_AXES: usize = 16;
+use crate::rt::{AxisOutput, FaultLatch, LoopStats, Mode, Telemetry};
+use crossbeam_channel::{Receiver, Sender};
 
 /// A copy of the loop's state, sent to the main thread at the status rate.
 #[derive(Debug, Clone, Copy)]
@@ -24,13 +21,14 @@ pub struct StatusSnapshot {
     pub missed_feedback: u64,
     pub dropped_events: u64,
     pub send_failures: u64,
+    pub receive_failures: u64,
     pub saturated_commands: u64,
     /// Wake-up latency percentiles p50, p90, p99, max, ns.
     pub wakeup_ns: [u64; 4],
     /// Compute time percentiles p50, p99, max, ns.
     pub compute_ns: [u64; 3],
     pub axis_count: usize,
-    pub axes: [AxisOutput; STATUS_AXES],
+    pub axes: [AxisOutput; MAX_AXES],
     pub dropped_status: u64,
 }
 
@@ -52,7 +50,7 @@ impl StatusSnapshot {
         if self.fault_flags != 0 {
             s.push_str(&format!(
                 " | FAULT: {}",
-                rtobd::rt::describe_faults(self.fault_flags)
+                crate::rt::describe_faults(self.fault_flags)
             ));
         }
         s
@@ -91,7 +89,7 @@ impl DaemonTelemetry {
                 axis_count: axis_count.min(MAX_AXES) as u32,
                 ..EstimateSample::default()
             },
-            last_fault_cycle: rtobd::ipc::NO_FAULT_CYCLE,
+            last_fault_cycle: crate::ipc::NO_FAULT_CYCLE,
             dropped_samples: 0,
             bus_load_pct,
             snapshot: StatusSnapshot {
@@ -105,11 +103,12 @@ impl DaemonTelemetry {
                 missed_feedback: 0,
                 dropped_events: 0,
                 send_failures: 0,
+                receive_failures: 0,
                 saturated_commands: 0,
                 wakeup_ns: [0; 4],
                 compute_ns: [0; 3],
-                axis_count: axis_count.min(STATUS_AXES),
-                axes: [AxisOutput::default(); STATUS_AXES],
+                axis_count: axis_count.min(MAX_AXES),
+                axes: [AxisOutput::default(); MAX_AXES],
                 dropped_status: 0,
             },
         }
@@ -133,12 +132,12 @@ impl Telemetry for DaemonTelemetry {
         s.fault_flags = fault_flags;
         let n = s.axis_count.min(axes.len());
         s.axes[..n].copy_from_slice(&axes[..n]);
-        if fault_flags != 0 && self.last_fault_cycle == rtobd::ipc::NO_FAULT_CYCLE {
+        if fault_flags != 0 && self.last_fault_cycle == crate::ipc::NO_FAULT_CYCLE {
             self.last_fault_cycle = cycle;
         }
         let e = &mut self.sample;
         e.cycle = cycle;
-        e.monotonic_ns = rtobd::bus::monotonic_now_ns();
+        e.monotonic_ns = crate::bus::monotonic_now_ns();
         e.mode = mode as u32;
         e.fault_flags = fault_flags;
         for (slot, a) in e.axes.iter_mut().zip(axes) {
@@ -169,6 +168,7 @@ impl Telemetry for DaemonTelemetry {
         s.missed_feedback = stats.missed_feedback;
         s.dropped_events = stats.dropped_events;
         s.send_failures = stats.send_failures;
+        s.receive_failures = stats.receive_failures;
         s.saturated_commands = stats.saturated_commands;
         let w = &stats.wakeup_latency;
         s.wakeup_ns = [
@@ -187,7 +187,7 @@ impl Telemetry for DaemonTelemetry {
             cycles: stats.cycles,
             overruns: stats.overruns,
             missed_frames: stats.missed_feedback,
-            monotonic_ns: rtobd::bus::monotonic_now_ns(),
+            monotonic_ns: crate::bus::monotonic_now_ns(),
             wakeup_latency_p50_ns: sat(s.wakeup_ns[0]),
             wakeup_latency_p90_ns: sat(s.wakeup_ns[1]),
             wakeup_latency_p99_ns: sat(s.wakeup_ns[2]),
@@ -266,7 +266,7 @@ pub fn spawn_publisher(
 /// checked now, before anything is powered) and the real-time side feeding it, which also
 /// sends status snapshots to `status`.
 pub fn start_telemetry(
-    cfg: &rtobd::config::Config,
+    cfg: &crate::config::Config,
     status: Sender<StatusSnapshot>,
 ) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
     let (est_tx, est_rx) = crossbeam_channel::bounded(256);

@@ -1,36 +1,17 @@
-//! The daemon's control law over all axes (pure, real-time safe after construction):
-//! estimation, the mode's controller, bumpless transfer and the safe stop.
+//! The daemon's control law over all axes (pure, real-time safe after construction): the
+//! mode decides each axis's [`AxisLaw`], pairs couple their axes, and every axis runs
+//! through [`AxisLoop`], the one per-axis step; bumpless transfer and the safe stop.
 //!
 //! Input per axis and cycle: fresh measured angle (or none). Output: the torque command
 //! (motor side, N*m, in nominal-K_t units: the drive is asked for `K_tn*i_ref`) and the
 //! estimates. Everything is preallocated in [`Controller::new`].
 
-use crate::control::{
-    AccelerationController, BilateralController, BilateralGains, FrictionFeedforward,
-    VelocityAcceleration,
-};
-use crate::model::{GravityModel, NominalParams};
-use crate::observer::{JointEstimate, JointEstimator, ObserverConfig, RtobModel};
+use crate::control::{BilateralController, BilateralGains};
+use crate::observer::RtobModel;
+pub use crate::step::{exact_axis_spec, AxisLaw, AxisLoop, AxisOutput, AxisSpec};
 
 /// Operating mode; the shared-memory wire format defines it (and its numbers).
-pub use crate::ipc::Mode;
-
-/// Everything one axis needs, decided at configuration time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AxisSpec {
-    pub observer: ObserverConfig,
-    pub nominal: NominalParams,
-    pub rtob_model: RtobModel,
-    pub friction_feedforward: FrictionFeedforward,
-    /// Gravity used by hold mode (None: hold is pure damping).
-    pub hold_gravity: Option<GravityModel>,
-    pub hold_damping_nm_s_per_rad: f64,
-    pub current_limit_a: f64,
-    /// Velocity-loop gain of identification motions, 1/s.
-    pub identify_kv_per_s: f64,
-    /// Identification speed reference ramps at most this fast, rad/s^2.
-    pub identify_accel_limit_rad_s2: f64,
-}
+pub use crate::wire::Mode;
 
 /// One master/slave pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,53 +47,27 @@ pub enum IdentifyCommand {
     Torque(f64),
 }
 
-/// Per-axis output of one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct AxisOutput {
-    pub estimate: JointEstimate,
-    /// What the control law asked for before current limiting, N*m (nominal units).
-    pub requested_torque_nm: f64,
-    /// Torque to command, N*m (nominal units: `K_tn*i_ref`).
-    pub torque_nm: f64,
-    /// The current that torque means, A.
-    pub current_a: f64,
-    /// The command hit the current limit.
-    pub saturated: bool,
+impl IdentifyCommand {
+    fn law(self) -> AxisLaw {
+        match self {
+            Self::Velocity(omega_rad_s) => AxisLaw::Velocity { omega_rad_s },
+            Self::Acceleration(accel_rad_s2) => AxisLaw::Acceleration { accel_rad_s2 },
+            Self::Torque(torque_nm) => AxisLaw::Torque { torque_nm },
+        }
+    }
 }
 
-#[derive(Debug, Clone, Copy)]
-struct AxisState {
-    spec: AxisSpec,
-    estimator: JointEstimator,
-    control: AccelerationController,
-    held_current_a: f64,
-    held_feedforward_nm: f64,
-    last_theta_rad: f64,
-    /// The estimate of the last fresh sample (reused while feedback is missing).
-    last_estimate: JointEstimate,
-    /// Loop periods since the last fresh sample.
-    periods_since_sample: u32,
-    /// The caller's count of periods between this sample and the last, if it knows it.
-    sample_periods: Option<u32>,
-    /// Sums of the held current (A*periods) and feedforward (N*m*periods) since the last
-    /// fresh sample: over a gap the observers get the mean of what was really applied.
-    current_sum: f64,
-    feedforward_sum: f64,
-    /// Identification command, and the ramped velocity reference, rad/s.
-    identify: Option<IdentifyCommand>,
-    identify_ref_rad_s: f64,
-}
+use crate::wire::MAX_AXES;
 
 /// All axes and pairs.
 #[derive(Debug, Clone)]
 pub struct Controller {
-    axes: Vec<AxisState>,
+    axes: Vec<AxisLoop>,
+    identify: Vec<Option<IdentifyCommand>>,
     pairs: Vec<PairSpec>,
     pair_offset_rad: Vec<f64>,
     stop: StopSpec,
     mode: Mode,
-    blend_from_nm: Vec<f64>,
-    blend_left: u32,
     blend_cycles: u32,
     stop_elapsed: u32,
     period_s: f64,
@@ -122,37 +77,21 @@ pub struct Controller {
 
 impl Controller {
     /// Allocates everything. `blend_cycles`: cycles over which a mode change blends from
-    /// the previous command to the new one.
+    /// the previous command to the new one. At most [`MAX_AXES`] axes.
     pub fn new(axes: &[AxisSpec], pairs: &[PairSpec], stop: StopSpec, blend_cycles: u32) -> Self {
+        assert!(
+            axes.len() <= MAX_AXES,
+            "{} axes, at most {MAX_AXES}",
+            axes.len()
+        );
         let period_s = axes.first().map_or(1e-3, |a| a.observer.period_s);
         Self {
-            axes: axes
-                .iter()
-                .map(|s| AxisState {
-                    spec: *s,
-                    estimator: JointEstimator::new(&s.observer, s.nominal, s.rtob_model),
-                    control: AccelerationController {
-                        nominal: s.nominal,
-                        current_limit_a: s.current_limit_a,
-                    },
-                    held_current_a: 0.0,
-                    held_feedforward_nm: 0.0,
-                    last_theta_rad: 0.0,
-                    last_estimate: JointEstimate::default(),
-                    periods_since_sample: 0,
-                    sample_periods: None,
-                    current_sum: 0.0,
-                    feedforward_sum: 0.0,
-                    identify: None,
-                    identify_ref_rad_s: 0.0,
-                })
-                .collect(),
+            axes: axes.iter().map(AxisLoop::new).collect(),
+            identify: vec![None; axes.len()],
             pairs: pairs.to_vec(),
             pair_offset_rad: vec![0.0; pairs.len()],
             stop,
             mode: Mode::Idle,
-            blend_from_nm: vec![0.0; axes.len()],
-            blend_left: 0,
             blend_cycles,
             stop_elapsed: 0,
             period_s,
@@ -168,33 +107,33 @@ impl Controller {
         self.axes.len()
     }
 
-    /// Switch mode bumplessly: the command blends from what was last sent. Entering
-    /// bilateral captures each pair's position error and removes it gradually.
-    /// Real-time safe.
+    /// Switch mode bumplessly: the command blends from what was last sent (not into a
+    /// safe stop, which acts at once). Entering bilateral captures each pair's position
+    /// error and removes it gradually. Real-time safe.
     pub fn set_mode(&mut self, mode: Mode) {
         if mode == self.mode {
             return;
         }
-        for (i, a) in self.axes.iter().enumerate() {
-            self.blend_from_nm[i] = a.held_current_a * a.spec.nominal.torque_constant_nm_per_a;
+        let blend = if mode == Mode::FaultStop {
+            0
+        } else {
+            self.blend_cycles
+        };
+        for a in &mut self.axes {
+            a.begin_blend(blend);
         }
-        self.blend_left = self.blend_cycles;
         if mode == Mode::Bilateral {
             for (k, p) in self.pairs.iter().enumerate() {
-                let m = &self.axes[p.master];
-                let s = &self.axes[p.slave];
-                self.pair_offset_rad[k] =
-                    p.gains.position_scale * m.last_theta_rad - s.last_theta_rad;
+                self.pair_offset_rad[k] = p.gains.position_scale
+                    * self.axes[p.master].last_theta_rad()
+                    - self.axes[p.slave].last_theta_rad();
             }
         }
         if mode == Mode::FaultStop {
             self.stop_elapsed = 0;
-            self.blend_left = 0;
         }
         if mode != Mode::Identify {
-            for a in &mut self.axes {
-                a.identify = None;
-            }
+            self.identify.fill(None);
         }
         self.mode = mode;
     }
@@ -211,7 +150,7 @@ impl Controller {
         if self.mode != Mode::Identify || axis >= self.axes.len() {
             return false;
         }
-        self.axes[axis].identify = command;
+        self.identify[axis] = command;
         true
     }
 
@@ -221,8 +160,7 @@ impl Controller {
         let Some(a) = self.axes.get_mut(axis) else {
             return false;
         };
-        a.spec.rtob_model = model;
-        a.estimator.set_rtob_model(&a.spec.observer, model);
+        a.set_rtob_model(model);
         true
     }
 
@@ -235,13 +173,8 @@ impl Controller {
     /// from zero torque, never from a stale command. Real-time safe.
     pub fn reset_commands(&mut self) {
         for a in &mut self.axes {
-            a.held_current_a = 0.0;
-            a.held_feedforward_nm = 0.0;
-            a.current_sum = 0.0;
-            a.feedforward_sum = 0.0;
+            a.reset_command();
         }
-        self.blend_from_nm.fill(0.0);
-        self.blend_left = 0;
     }
 
     /// The next step comes `periods` loop periods after the last (an overrun skipped
@@ -255,40 +188,19 @@ impl Controller {
     /// the loop's own count). Real-time safe.
     pub fn note_sample_periods(&mut self, axis: usize, periods: u32) {
         if let Some(a) = self.axes.get_mut(axis) {
-            a.sample_periods = Some(periods.max(1));
+            a.note_sample_periods(periods);
         }
     }
 
-    /// One cycle. `theta_rad[i]` is axis i's measured angle; `None` (no fresh feedback)
-    /// leaves its estimators untouched and reuses the last estimate, and the next fresh
-    /// sample is treated as spanning all the periods since the last one — a repeated old
-    /// angle would read as a stop and the next one as a burst of speed. Writes one output
-    /// per axis. Real-time safe.
+    /// One cycle. `theta_rad[i]` is axis i's measured angle, `None` without fresh
+    /// feedback (see [`AxisLoop::estimate`]). Writes one output per axis. Real-time safe.
     pub fn step(&mut self, theta_rad: &[Option<f64>], out: &mut [AxisOutput]) {
         let n = self.axes.len().min(theta_rad.len()).min(out.len());
         let periods = std::mem::replace(&mut self.step_periods, 1);
         for i in 0..n {
-            let a = &mut self.axes[i];
-            a.periods_since_sample = a.periods_since_sample.saturating_add(periods);
-            let p = f64::from(periods);
-            a.current_sum += a.held_current_a * p;
-            a.feedforward_sum += a.held_feedforward_nm * p;
-            if let Some(theta) = theta_rad[i] {
-                let span = a.sample_periods.take().unwrap_or(a.periods_since_sample);
-                if span > 1 {
-                    a.estimator.note_elapsed_periods(span);
-                }
-                let held = f64::from(a.periods_since_sample.max(1));
-                let (current, feedforward) = (a.current_sum / held, a.feedforward_sum / held);
-                a.periods_since_sample = 0;
-                a.current_sum = 0.0;
-                a.feedforward_sum = 0.0;
-                a.last_theta_rad = theta;
-                a.last_estimate = a.estimator.update(theta, current, feedforward);
-            }
-            out[i].estimate = a.last_estimate;
+            out[i].estimate = self.axes[i].estimate(theta_rad[i], periods);
         }
-        let mut accel = [None::<f64>; 32];
+        let mut accel = [None::<f64>; MAX_AXES];
         if self.mode == Mode::Bilateral {
             let step = self.period_s;
             for (k, p) in self.pairs.iter().enumerate() {
@@ -298,103 +210,35 @@ impl Controller {
                 let mut m = out[p.master].estimate;
                 m.theta_rad -= *off / p.gains.position_scale;
                 let r = BilateralController { gains: p.gains }.update(&m, &out[p.slave].estimate);
-                accel[p.master.min(31)] = Some(r.master_accel_rad_s2);
-                accel[p.slave.min(31)] = Some(r.slave_accel_rad_s2);
+                accel[p.master] = Some(r.master_accel_rad_s2);
+                accel[p.slave] = Some(r.slave_accel_rad_s2);
             }
         }
         if self.mode == Mode::FaultStop {
             self.stop_elapsed = self.stop_elapsed.saturating_add(1);
         }
-        let blend = if self.blend_left > 0 {
-            self.blend_left -= 1;
-            Some(self.blend_left as f64 / self.blend_cycles.max(1) as f64)
-        } else {
-            None
-        };
         for i in 0..n {
-            let e = out[i].estimate;
-            let a = &mut self.axes[i];
-            let s = &a.spec;
-            let ff = s.friction_feedforward.torque_nm(e.omega_rad_s);
-            let hold = || {
-                -s.hold_damping_nm_s_per_rad * e.omega_rad_s
-                    + s.hold_gravity
-                        .map_or(0.0, |g| g.torque_motor_nm(e.theta_rad))
-            };
-            let (torque, used_ff) = match self.mode {
-                Mode::Idle => (0.0, 0.0),
-                Mode::FaultStop => (-self.stop.damping_nm_s_per_rad * e.omega_rad_s, 0.0),
-                Mode::Hold => (hold() + ff, ff),
-                Mode::Bilateral => match accel[i.min(31)] {
-                    Some(acc) => (s.nominal.inertia_kg_m2 * acc + e.dob_residual_nm + ff, ff),
-                    None => (hold() + ff, ff),
+            let law = match self.mode {
+                Mode::Idle => AxisLaw::Zero,
+                Mode::FaultStop => AxisLaw::Damping {
+                    damping_nm_s_per_rad: self.stop.damping_nm_s_per_rad,
                 },
-                Mode::Identify => match a.identify {
-                    Some(IdentifyCommand::Acceleration(acc)) => {
-                        a.identify_ref_rad_s = e.omega_rad_s;
-                        (s.nominal.inertia_kg_m2 * acc + e.dob_residual_nm + ff, ff)
-                    }
-                    Some(IdentifyCommand::Torque(t)) => {
-                        a.identify_ref_rad_s = e.omega_rad_s;
-                        (t, 0.0)
-                    }
-                    Some(IdentifyCommand::Velocity(target)) => {
-                        let dv = s.identify_accel_limit_rad_s2 * self.period_s;
-                        a.identify_ref_rad_s += (target - a.identify_ref_rad_s).clamp(-dv, dv);
-                        let acc = VelocityAcceleration {
-                            kv_per_s: s.identify_kv_per_s,
-                        }
-                        .accel_rad_s2(a.identify_ref_rad_s, e.omega_rad_s);
-                        (s.nominal.inertia_kg_m2 * acc + e.dob_residual_nm + ff, ff)
-                    }
-                    None => {
-                        a.identify_ref_rad_s = e.omega_rad_s;
-                        (hold() + ff, ff)
-                    }
-                },
+                Mode::Hold => AxisLaw::Hold,
+                Mode::Bilateral => accel[i].map_or(AxisLaw::Hold, |accel_rad_s2| {
+                    AxisLaw::Acceleration { accel_rad_s2 }
+                }),
+                Mode::Identify => self.identify[i].map_or(AxisLaw::Hold, IdentifyCommand::law),
             };
-            let torque = match blend {
-                Some(w) => w * self.blend_from_nm[i] + (1.0 - w) * torque,
-                None => torque,
-            };
-            let cmd = a.control.torque_to_current(torque);
-            a.held_current_a = cmd.current_a;
-            a.held_feedforward_nm = if cmd.saturated { 0.0 } else { used_ff };
-            out[i].requested_torque_nm = torque;
-            out[i].current_a = cmd.current_a;
-            out[i].torque_nm = cmd.current_a * s.nominal.torque_constant_nm_per_a;
-            out[i].saturated = cmd.saturated;
+            out[i] = self.axes[i].apply(law);
         }
-    }
-}
-
-/// Convenience for tests and simple setups: an axis spec from a joint's exact parameters.
-pub fn exact_axis_spec(joint: &crate::model::JointParams, observer: ObserverConfig) -> AxisSpec {
-    let nominal = NominalParams::paper_default();
-    let k = nominal.torque_constant_nm_per_a / joint.motor.torque_constant_nm_per_a;
-    let mut gravity = joint.gravity_model();
-    gravity.amplitude_motor_nm *= k;
-    AxisSpec {
-        observer,
-        nominal,
-        rtob_model: RtobModel::exact(joint, 0.05),
-        friction_feedforward: FrictionFeedforward {
-            enabled: false,
-            model: joint.friction,
-            sign_smoothing_rad_s: 0.05,
-        },
-        hold_gravity: Some(gravity),
-        hold_damping_nm_s_per_rad: 2e-4,
-        current_limit_a: 5.0,
-        identify_kv_per_s: 200.0,
-        identify_accel_limit_rad_s2: 2000.0,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{JointParams, ParameterVariation};
+    use crate::model::{JointParams, NominalParams, ParameterVariation};
+    use crate::observer::ObserverConfig;
     use crate::sim::{Environment, Plant, PlantConfig};
 
     fn joint() -> JointParams {
@@ -533,7 +377,7 @@ mod tests {
         rig.ctl.set_mode(Mode::Hold);
         let mut prev = rig.out[0].torque_nm;
         let target = rig.ctl.axes[0]
-            .spec
+            .spec()
             .hold_gravity
             .unwrap()
             .torque_motor_nm(0.0);
@@ -593,7 +437,7 @@ mod tests {
         }
         assert!(rig.ctl.stop_complete());
         rig.ctl.reset_commands();
-        assert_eq!(rig.ctl.axes[0].held_current_a, 0.0);
+        assert_eq!(rig.ctl.axes[0].held_current_a(), 0.0);
     }
 
     #[test]

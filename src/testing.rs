@@ -1,0 +1,299 @@
+//! The one test rig: simulated CiA 402 drives brought up and wrapped in the daemon's
+//! real-time [`Cycle`], on the in-process simulated bus or any other [`CanBus`] (vcan).
+//! Compiled with the `testing` feature (the crate's own tests enable it).
+//!
+//! ```text
+//! let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(NoTelemetry);
+//! rig.cycle.enable_drives();
+//! rig.run(500);
+//! ```
+
+use crate::bus::{CanBus, SimBus, SimBusMode};
+use crate::control::BilateralGains;
+use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
+use crate::drive::cia402::{Cia402CstDrive, NodeId};
+use crate::drive::mit::{MitDrive, MitFlavor, MitLimits};
+use crate::drive::{AnyDrive, DriveClock};
+use crate::filter::Discretization;
+use crate::model::{JointParams, NominalParams, ParameterVariation};
+use crate::observer::ObserverConfig;
+use crate::rt::bringup::bring_up_cia402;
+use crate::rt::{
+    exact_axis_spec, AxisLimits, Command, Controller, Cycle, CycleConfig, Event, PairSpec,
+    StopSpec, Telemetry,
+};
+use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
+use crate::sim::{Environment, PlantConfig};
+use crossbeam_channel::{bounded, Receiver, Sender};
+
+/// Node id the rig's host produces its heartbeat under.
+pub const HOST_NODE: u8 = 100;
+
+/// The paper's joint with its parameter variation (+10 % J, -5 % K_t): what every rig
+/// simulates unless told otherwise.
+pub fn varied_joint() -> JointParams {
+    JointParams::paper_default().with_variation(ParameterVariation::paper_default())
+}
+
+/// The observers at `period_s`: velocity 1000 Hz, DOB and RTOB 30 Hz, exact (ZOH).
+pub fn observer(period_s: f64) -> ObserverConfig {
+    ObserverConfig {
+        period_s,
+        velocity_cutoff_rad_s: 6283.0,
+        dob_cutoff_rad_s: 188.5,
+        rtob_cutoff_rad_s: 188.5,
+        discretization: Discretization::ZeroOrderHold,
+    }
+}
+
+/// Which simulated drives a rig has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RigDrives {
+    /// CiA 402 CST drives (SDO start-up, SYNC/PDO exchange).
+    Cia402,
+    /// Damiao DM-J4310 motors in MIT mode (reply id 0x10 + motor id).
+    MitDamiao,
+}
+
+/// What to build: drives, their joint and environments, the loop's timing and limits.
+#[derive(Debug, Clone)]
+pub struct RigBuilder {
+    pub drives: RigDrives,
+    /// CANopen node ids or MIT motor ids.
+    pub nodes: Vec<u8>,
+    pub joint: JointParams,
+    /// Per drive, in `nodes` order (missing entries: free motion).
+    pub environments: Vec<Environment>,
+    /// Per drive, the joint's initial motor angle, rad (missing entries: 0).
+    pub initial_theta_rad: Vec<f64>,
+    pub period_us: u64,
+    /// Receive window, fraction of the period.
+    pub receive_fraction: f64,
+    pub limits: AxisLimits,
+    /// The drives' consumer heartbeat time for the host and their RPDO deadline, ms.
+    pub drive_watchdog_ms: u16,
+    /// The host's timeout for the drives' heartbeats, ms.
+    pub drive_heartbeat_timeout_ms: u64,
+    pub drive_clock: DriveClock,
+    /// Axes 0 and 1 as a bilateral pair (the paper's Table I gains).
+    pub pair: bool,
+    /// SDO timeout of the bring-up, ns.
+    pub sdo_timeout_ns: u64,
+    pub overrun_storm: u32,
+}
+
+impl RigBuilder {
+    /// CiA 402 drives with these node ids, 1 kHz, generous limits.
+    pub fn cia402(nodes: &[u8]) -> Self {
+        Self {
+            drives: RigDrives::Cia402,
+            nodes: nodes.to_vec(),
+            joint: varied_joint(),
+            environments: Vec::new(),
+            initial_theta_rad: Vec::new(),
+            period_us: 1000,
+            receive_fraction: 0.5,
+            limits: AxisLimits {
+                position_min_rad: -1e4,
+                position_max_rad: 1e4,
+                velocity_max_rad_s: 1e4,
+                max_position_jump_rad: 10.0,
+                feedback_missing_cycles: 3,
+            },
+            drive_watchdog_ms: 200,
+            drive_heartbeat_timeout_ms: 150,
+            drive_clock: DriveClock::Wall,
+            pair: false,
+            sdo_timeout_ns: 50_000_000,
+            overrun_storm: 50,
+        }
+    }
+
+    /// Damiao MIT-mode motors with these ids, 1 kHz, otherwise as [`Self::cia402`].
+    pub fn mit_damiao(ids: &[u8]) -> Self {
+        Self {
+            drives: RigDrives::MitDamiao,
+            ..Self::cia402(ids)
+        }
+    }
+
+    /// Axes 0 and 1 as a bilateral pair.
+    pub fn pair(mut self) -> Self {
+        self.pair = true;
+        self
+    }
+
+    /// The environment of drive `i` (hand, wall, disturbance).
+    pub fn environment(mut self, i: usize, env: Environment) -> Self {
+        if self.environments.len() <= i {
+            self.environments.resize(i + 1, Environment::default());
+        }
+        self.environments[i] = env;
+        self
+    }
+
+    /// The start-up plan of `node` as the rig configures it.
+    pub fn startup(&self, node: u8) -> CstStartupConfig {
+        CstStartupConfig {
+            node: NodeId::new(node).expect("rig node ids are 1..=127"),
+            producer_heartbeat_ms: 50,
+            host_node: NodeId::new(HOST_NODE).expect("constant"),
+            host_heartbeat_timeout_ms: self.drive_watchdog_ms,
+            host_loss_reaction: HostLossReaction::FaultSignal,
+            cycle_period_us: self.period_us as u32,
+            rpdo_timeout_ms: self.drive_watchdog_ms,
+            disable_unused_pdos: true,
+        }
+    }
+
+    /// The simulated drives, one per node.
+    pub fn sim_drives(&self) -> Vec<Box<dyn SimDrive + Send>> {
+        self.nodes
+            .iter()
+            .enumerate()
+            .map(|(i, &node)| {
+                let mut plant = PlantConfig::new(self.joint);
+                plant.initial_theta_rad = self.initial_theta_rad.get(i).copied().unwrap_or(0.0);
+                let environment = self.environments.get(i).copied().unwrap_or_default();
+                let nominal = NominalParams::paper_default();
+                match self.drives {
+                    RigDrives::Cia402 => {
+                        let mut c = SimCia402Config::new(
+                            NodeId::new(node).expect("rig node ids are 1..=127"),
+                            plant,
+                        );
+                        (c.nominal, c.environment) = (nominal, environment);
+                        Box::new(SimCia402Drive::new(c).expect("valid simulated drive"))
+                            as Box<dyn SimDrive + Send>
+                    }
+                    RigDrives::MitDamiao => {
+                        let mut c = SimMitConfig::new(
+                            MitFlavor::Damiao,
+                            node,
+                            0x10 + u16::from(node),
+                            MitLimits::DM_J4310,
+                            plant,
+                        );
+                        (c.nominal, c.environment) = (nominal, environment);
+                        Box::new(SimMitDrive::new(c).expect("valid simulated motor"))
+                            as Box<dyn SimDrive + Send>
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// The drives brought up on `bus` (SDO start-up plan, NMT start), then the cycle
+    /// around them, drives not yet enabled.
+    pub fn build<B: CanBus, T: Telemetry>(&self, mut bus: B, telemetry: T) -> Rig<B, T> {
+        if self.drives == RigDrives::Cia402 {
+            for &node in &self.nodes {
+                bring_up_cia402(&mut bus, &self.startup(node), self.sdo_timeout_ns)
+                    .unwrap_or_else(|e| panic!("node {node} refused the start-up plan: {e}"));
+            }
+        }
+        let period_s = self.period_us as f64 * 1e-6;
+        let spec = exact_axis_spec(&self.joint, observer(period_s));
+        let specs = vec![spec; self.nodes.len()];
+        let pairs: Vec<PairSpec> = if self.pair {
+            vec![PairSpec {
+                master: 0,
+                slave: 1,
+                gains: BilateralGains::paper_table1(spec.nominal.inertia_kg_m2),
+                align_rate_rad_s: 20.0,
+            }]
+        } else {
+            Vec::new()
+        };
+        let stop = StopSpec {
+            damping_nm_s_per_rad: 1e-3,
+            stop_cycles: 50,
+        };
+        let controller = Controller::new(&specs, &pairs, stop, 50);
+        let incr = f64::from(self.joint.encoder_pulses_per_rev) / std::f64::consts::TAU;
+        let rated_mnm = (self.joint.rated_torque_motor_nm() * 1000.0).round() as u32;
+        let drives = self
+            .nodes
+            .iter()
+            .map(|&node| {
+                let drive = match self.drives {
+                    RigDrives::Cia402 => AnyDrive::Cia402(
+                        Cia402CstDrive::new(
+                            NodeId::new(node).expect("rig node ids are 1..=127"),
+                            incr,
+                            rated_mnm,
+                            0.6,
+                        )
+                        .expect("valid drive codec"),
+                    ),
+                    RigDrives::MitDamiao => AnyDrive::Mit(
+                        MitDrive::new(
+                            MitFlavor::Damiao,
+                            node,
+                            0x10 + u16::from(node),
+                            MitLimits::DM_J4310,
+                            0.6,
+                        )
+                        .expect("valid drive codec"),
+                    ),
+                };
+                (drive, self.limits)
+            })
+            .collect();
+        let period_ns = self.period_us * 1000;
+        let config = CycleConfig {
+            period_ns,
+            receive_window_ns: (period_ns as f64 * self.receive_fraction) as u64,
+            host_node: HOST_NODE,
+            host_heartbeat_period_ns: 50_000_000,
+            drive_heartbeat_timeout_ns: self.drive_heartbeat_timeout_ms * 1_000_000,
+            status_every: 100,
+            overrun_storm: self.overrun_storm,
+            drive_clock: self.drive_clock,
+        };
+        let (commands, command_rx) = bounded(16);
+        let (event_tx, events) = bounded(100_000);
+        let cycle = Cycle::new(
+            bus, telemetry, config, drives, controller, command_rx, event_tx,
+        );
+        Rig {
+            cycle,
+            commands,
+            events,
+        }
+    }
+
+    /// [`Self::build`] on the in-process simulated bus in lockstep.
+    pub fn build_sim<T: Telemetry>(&self, telemetry: T) -> Rig<SimBus, T> {
+        self.build(
+            SimBus::new(SimBusMode::Lockstep, self.sim_drives()),
+            telemetry,
+        )
+    }
+}
+
+/// A cycle with its command sender and event receiver.
+pub struct Rig<B: CanBus, T: Telemetry> {
+    pub cycle: Cycle<B, T>,
+    pub commands: Sender<Command>,
+    pub events: Receiver<Event>,
+}
+
+impl<B: CanBus, T: Telemetry> Rig<B, T> {
+    /// Run `cycles` cycles.
+    pub fn run(&mut self, cycles: usize) {
+        for _ in 0..cycles {
+            self.cycle.run_once();
+        }
+    }
+
+    /// The events so far.
+    pub fn events(&self) -> Vec<Event> {
+        self.events.try_iter().collect()
+    }
+
+    /// Send a command to the loop (taken at the next cycle).
+    pub fn send(&self, c: Command) {
+        self.commands.send(c).expect("the rig's cycle is alive");
+    }
+}

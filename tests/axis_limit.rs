@@ -1,0 +1,115 @@
+//! The axis limit, [`MAX_AXES`], end to end: the configuration refuses one axis more,
+//! and a loop with exactly that many axes delivers every one of them to a shared-memory
+//! reader in another thread, through the daemon's own telemetry sink and publisher.
+
+use crossbeam_channel::bounded;
+use rtobd::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
+use rtobd::ipc::{EstimateSubscriber, ServiceNames};
+use rtobd::rt::{Command, Mode};
+use rtobd::testing::RigBuilder;
+use rtobd::wire::MAX_AXES;
+use std::time::{Duration, Instant};
+
+#[test]
+fn every_axis_up_to_the_limit_reaches_a_reader() {
+    assert_eq!(
+        MAX_AXES, 16,
+        "the documented limit (config, sample layout v2)"
+    );
+    let p = format!("rtobd-axis-limit-{}", std::process::id());
+    let (est_tx, est_rx) = bounded(256);
+    let (st_tx, st_rx) = bounded(16);
+    let (status_tx, _status_rx) = bounded(16);
+    let publisher = spawn_publisher(
+        (format!("{p}/estimate"), format!("{p}/estimate/event")),
+        (format!("{p}/status"), format!("{p}/status/event")),
+        est_rx,
+        st_rx,
+    )
+    .expect("shared-memory services");
+    let (data, event) = (format!("{p}/estimate"), format!("{p}/estimate/event"));
+    let mut reader = EstimateSubscriber::new(ServiceNames {
+        data: &data,
+        event: &event,
+    })
+    .expect("reader");
+    let telemetry = DaemonTelemetry::new(status_tx, est_tx, st_tx, MAX_AXES, 0.0);
+    let nodes: Vec<u8> = (1..=MAX_AXES as u8).collect();
+    // Each joint starts at its own angle and holds it (gravity hold): the reader can
+    // tell the axes apart.
+    let mut b = RigBuilder::cia402(&nodes);
+    b.initial_theta_rad = (0..MAX_AXES).map(|k| 0.5 * k as f64).collect();
+    let mut rig = b.build_sim(telemetry);
+    rig.cycle.enable_drives();
+    rig.send(Command::SetMode(Mode::Hold));
+    rig.run(500);
+    assert!(
+        !rig.cycle.latch().is_faulted(),
+        "{}",
+        rtobd::rt::describe_faults(rig.cycle.latch().flags())
+    );
+    let truth: Vec<f64> = (0..MAX_AXES)
+        .map(|i| rig.cycle.bus.truth(i).unwrap().plant.theta_rad)
+        .collect();
+    let cycles = rig.cycle.stats().cycles;
+    let end = Instant::now() + Duration::from_secs(10);
+    let mut latest = None;
+    while Instant::now() < end {
+        reader.wait(Duration::from_millis(100));
+        while let Some(s) = reader.receive_latest() {
+            latest = Some(s);
+        }
+        if latest.is_some_and(|s| s.cycle + 1 >= cycles) {
+            break;
+        }
+    }
+    let s = latest.expect("no sample reached the reader within 10 s");
+    assert_eq!(s.axis_count as usize, MAX_AXES);
+    assert_eq!(s.active_axes().len(), MAX_AXES);
+    // The last sample is of the last cycle; every axis carries its own joint's angle
+    // (to the encoder quantum and the one period between sample and truth): they all
+    // sagged alike before the hold took over, and stay 0.5 rad apart.
+    assert_eq!(s.cycle + 1, cycles);
+    let first = s.axes[0].position_rad;
+    for (k, a) in s.active_axes().iter().enumerate() {
+        let apart = a.position_rad - first;
+        assert!(
+            (apart - 0.5 * k as f64).abs() < 0.01,
+            "axis {k}: {apart} rad from axis 0"
+        );
+    }
+    for (k, a) in s.active_axes().iter().enumerate() {
+        assert!(
+            (a.position_rad - truth[k]).abs() < 1e-3,
+            "axis {k}: {} vs truth {}",
+            a.position_rad,
+            truth[k]
+        );
+    }
+    drop(rig);
+    publisher.join().unwrap();
+}
+
+#[test]
+fn the_configuration_refuses_one_axis_more_than_the_limit() {
+    let base =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml")).unwrap();
+    let first_axis =
+        &base[base.find("[[axis]]").unwrap()..base.find("[[axis]]\nname = \"slave\"").unwrap()];
+    let head = &base[..base.find("[[axis]]").unwrap()];
+    let axes: String = (1..=MAX_AXES + 1)
+        .map(|n| {
+            first_axis
+                .replace("name = \"master\"", &format!("name = \"a{n}\""))
+                .replace("node-id = 1\n", &format!("node-id = {n}\n"))
+        })
+        .collect();
+    let text = head.replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"") + &axes;
+    let e = rtobd::config::Config::from_toml_str(&text).unwrap_err();
+    assert_eq!(e.path, "axis", "{e}");
+    assert!(
+        e.to_string()
+            .contains("17 [[axis]] sections given; allowed: 1 to 16"),
+        "{e}"
+    );
+}
