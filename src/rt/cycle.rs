@@ -185,6 +185,9 @@ struct AxisLink {
 /// latches (one refused batch, e.g. a full transmit queue, is counted, not a fault).
 const SEND_FAILURES_FAULT: u32 = 3;
 
+/// Longest wait for the answers to a SYNC under [`DriveClock::SyncLocked`], ns.
+const SYNC_LOCKED_WAIT_NS: u64 = 250_000_000;
+
 /// SYNC times awaiting their answer, oldest first (fixed capacity: when full, the
 /// oldest is dropped as never to be answered).
 #[derive(Debug, Clone, Copy, Default)]
@@ -639,7 +642,15 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             }
         }
         self.prev_sync_ns = sync_ns;
-        let deadline = start_ns + self.config.receive_window_ns;
+        // Drives whose time follows SYNC stand still until they answer it: waiting for
+        // their answers costs the plant nothing, and makes the closed loop the lockstep
+        // one however slowly the host delivers them (the wait is bounded; a drive that
+        // does not answer in it is missing, as always).
+        let window = match self.config.drive_clock {
+            DriveClock::Wall => self.config.receive_window_ns,
+            DriveClock::SyncLocked => self.config.receive_window_ns.max(SYNC_LOCKED_WAIT_NS),
+        };
+        let deadline = start_ns + window;
         loop {
             if self
                 .axes

@@ -18,7 +18,9 @@ pub enum DriveClock {
     Wall,
     /// Simulated drives whose time advances exactly one period per SYNC received
     /// (vcan-sim `clock = "sync-locked"`): the time between two samples is the number
-    /// of exchanges between them, whatever the host's clock says.
+    /// of exchanges between them, whatever the host's clock says, and the cycle waits
+    /// for the drives' answers (up to 250 ms) rather than closing the loop without
+    /// them: the loop is then the lockstep loop, however slow the host.
     SyncLocked,
 }
 
