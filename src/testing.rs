@@ -94,6 +94,8 @@ impl RigBuilder {
             period_us: 1000,
             receive_fraction: 0.5,
             limits: AxisLimits {
+                current_limit_a: 5.0,
+                torque_limit_nm: 1.2,
                 position_min_rad: -1e4,
                 position_max_rad: 1e4,
                 velocity_max_rad_s: 1e4,

@@ -31,6 +31,8 @@ fn rig() -> Rig {
         },
     );
     b.limits = AxisLimits {
+        current_limit_a: 5.0,
+        torque_limit_nm: 1.2,
         position_min_rad: -1000.0,
         position_max_rad: 1000.0,
         velocity_max_rad_s: 400.0,
@@ -170,6 +172,8 @@ fn mit_pair_enables_holds_faults_and_clears() {
     let mut b = RigBuilder::mit_damiao(&[1, 2]);
     b.joint = j;
     b.limits = AxisLimits {
+        current_limit_a: 5.0,
+        torque_limit_nm: 1.2,
         position_min_rad: -12.0,
         position_max_rad: 12.0,
         velocity_max_rad_s: 25.0,

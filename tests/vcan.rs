@@ -180,6 +180,8 @@ fn vcan_rig(nodes: &[u8]) -> Rig<SocketCanBus, NoTelemetry> {
     b.sdo_timeout_ns = 2_000_000_000;
     b.overrun_storm = u32::MAX;
     b.limits = AxisLimits {
+        current_limit_a: 5.0,
+        torque_limit_nm: 1.2,
         position_min_rad: -1e4,
         position_max_rad: 1e4,
         velocity_max_rad_s: 1e4,

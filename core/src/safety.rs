@@ -7,12 +7,18 @@
 
 pub use crate::wire::fault;
 
-/// Limits of one axis, motor side.
+/// Every limit of one axis, motor side: what the configuration validates, the per-axis
+/// step clamps to (current), and supervision checks each cycle (the rest).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisLimits {
     pub position_min_rad: f64,
     pub position_max_rad: f64,
     pub velocity_max_rad_s: f64,
+    /// Largest current command, A (commands are clamped to it, and counted).
+    pub current_limit_a: f64,
+    /// Largest torque command magnitude, N*m (calibration's guard; the configuration
+    /// checks it against the current limit).
+    pub torque_limit_nm: f64,
     /// Largest plausible change of position in one cycle, rad.
     pub max_position_jump_rad: f64,
     /// Consecutive cycles without fresh feedback before it is a fault.
@@ -200,6 +206,8 @@ mod tests {
 
     fn limits() -> AxisLimits {
         AxisLimits {
+            current_limit_a: 5.0,
+            torque_limit_nm: 1.2,
             position_min_rad: -10.0,
             position_max_rad: 10.0,
             velocity_max_rad_s: 100.0,

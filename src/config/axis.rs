@@ -16,16 +16,7 @@ use std::ops::Bound::{Excluded, Included};
 
 pub use crate::wire::MAX_AXES;
 
-/// Limits of one axis, motor side.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AxisLimits {
-    pub current_limit_a: f64,
-    /// Largest torque command magnitude, N*m at the motor.
-    pub torque_limit_nm: f64,
-    pub position_min_rad: f64,
-    pub position_max_rad: f64,
-    pub velocity_limit_rad_s: f64,
-}
+pub use crate::rt::AxisLimits;
 
 /// One `[[axis]]`, validated, SI units.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +69,7 @@ pub fn axis(
     index: usize,
     raw: &RawAxis,
     period_s: f64,
+    safety: &super::safety::SafetySettings,
     warnings: &mut Vec<String>,
 ) -> Result<AxisSettings> {
     let prefix = format!("axis[{index}]");
@@ -177,7 +169,7 @@ pub fn axis(
         "N*m",
         "give the rated output torque from the data sheet",
     )?;
-    let limits = limits(&prefix, raw)?;
+    let limits = limits(&prefix, raw, safety)?;
     let nominal_raw = required(
         &k("nominal"),
         raw.nominal.as_ref(),
@@ -234,7 +226,11 @@ pub fn axis(
     Ok(settings)
 }
 
-fn limits(prefix: &str, raw: &RawAxis) -> Result<AxisLimits> {
+fn limits(
+    prefix: &str,
+    raw: &RawAxis,
+    safety: &super::safety::SafetySettings,
+) -> Result<AxisLimits> {
     let k = |key: &str| join(prefix, key);
     let pos = |key: &str, v: Option<f64>, what: &str, fix: &str| {
         positive(&k(key), required(&k(key), v, what)?, "", fix)
@@ -292,6 +288,8 @@ fn limits(prefix: &str, raw: &RawAxis) -> Result<AxisLimits> {
         torque_limit_nm,
         position_min_rad,
         position_max_rad,
-        velocity_limit_rad_s,
+        velocity_max_rad_s: velocity_limit_rad_s,
+        max_position_jump_rad: safety.max_position_jump_rad,
+        feedback_missing_cycles: safety.feedback_missing_cycles,
     })
 }

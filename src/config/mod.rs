@@ -135,7 +135,7 @@ impl Config {
         }
         let mut axes: Vec<AxisSettings> = Vec::with_capacity(raw.axis.len());
         for (i, a) in raw.axis.iter().enumerate() {
-            let a = axis::axis(i, a, period_s, &mut warnings)?;
+            let a = axis::axis(i, a, period_s, &safety, &mut warnings)?;
             if let Some(j) = axes.iter().position(|b| b.name == a.name) {
                 return Err(ConfigError::new(
                     format!("axis[{i}].name"),
@@ -145,7 +145,7 @@ impl Config {
                     ),
                 ));
             }
-            let jump_rad = a.limits.velocity_limit_rad_s * period_s;
+            let jump_rad = a.limits.velocity_max_rad_s * period_s;
             if jump_rad > safety.max_position_jump_rad {
                 warnings.push(format!(
                     "axis[{i}]: at velocity-limit-rad-s the motor moves {} rad per cycle, more than \

@@ -100,14 +100,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
         });
         let drive = AnyDrive::from_config(&a.drive_config())
             .map_err(|e| SetupError(format!("axis `{}`: {e:?}", a.name)))?;
-        let limits = AxisLimits {
-            position_min_rad: a.limits.position_min_rad,
-            position_max_rad: a.limits.position_max_rad,
-            velocity_max_rad_s: a.limits.velocity_limit_rad_s,
-            max_position_jump_rad: cfg.safety.max_position_jump_rad,
-            feedback_missing_cycles: cfg.safety.feedback_missing_cycles,
-        };
-        drives.push((drive, limits));
+        drives.push((drive, a.limits));
         if a.protocol == ProtocolKind::Cia402Cst {
             cia402_startup.push(CstStartupConfig {
                 node: NodeId::new(a.node_id)
