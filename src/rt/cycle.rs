@@ -469,7 +469,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         // What can be judged now, with the drives off: the bus, drive heartbeats and the
         // last position against its limits. Drive faults are reset by the re-enable, and
         // whatever is still wrong then latches again (the enable grace bounds the wait).
-        let now_us = self.bus.now_ns() / 1000;
+        let now_us = self.drive_clock_ns(self.bus.now_ns()) / 1000;
         let mut present = if self.bus_off { fault::BUS_OFF } else { 0 };
         for a in &self.axes {
             if matches!(
@@ -521,6 +521,15 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 axis_mask: self.latch.axis_mask(),
                 cycle: self.stats.cycles,
             });
+        }
+    }
+
+    /// `host_ns` on the drives' clock: the host's own for real drives; for drives whose
+    /// time follows SYNC, the time of the latest exchange (one period per SYNC).
+    fn drive_clock_ns(&self, host_ns: u64) -> u64 {
+        match self.config.drive_clock {
+            DriveClock::Wall => host_ns,
+            DriveClock::SyncLocked => self.prev_sync_ns,
         }
     }
 
@@ -678,7 +687,11 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             BusEvent::Frame(rx) => {
                 for a in &mut self.axes {
                     if let Some(hb) = &mut a.heartbeat {
-                        if hb.observe(rx.timestamp_ns / 1000, &rx.frame).is_ok() {
+                        let stamp_ns = match clock {
+                            DriveClock::Wall => rx.timestamp_ns,
+                            DriveClock::SyncLocked => sync_ns,
+                        };
+                        if hb.observe(stamp_ns / 1000, &rx.frame).is_ok() {
                             break;
                         }
                     }
@@ -741,14 +754,20 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             }
         }
         self.controller.step(&self.theta, &mut self.outputs);
-        // Supervision.
+        // Supervision. Drive heartbeats are timed on the drives' clock: drives whose time
+        // follows SYNC send theirs in it, however slowly the host runs.
+        let drive_now_ns = self.drive_clock_ns(now_ns);
+        let drive_since_start = match self.config.drive_clock {
+            DriveClock::Wall => since_start,
+            DriveClock::SyncLocked => drive_now_ns,
+        };
         let mut raised = [0u32; MAX_AXES];
         for (i, a) in self.axes.iter_mut().enumerate() {
             let fb = a.drive.feedback();
-            let heartbeat_lost = match a.heartbeat.as_ref().map(|h| h.status(now_ns / 1000)) {
+            let heartbeat_lost = match a.heartbeat.as_ref().map(|h| h.status(drive_now_ns / 1000)) {
                 Some(HeartbeatStatus::Lost(_)) => true,
                 Some(HeartbeatStatus::NotSeen) => {
-                    !self.disabled && since_start > self.config.drive_heartbeat_timeout_ns * 2
+                    !self.disabled && drive_since_start > self.config.drive_heartbeat_timeout_ns * 2
                 }
                 _ => false,
             };
