@@ -39,7 +39,17 @@ impl Daemon {
         let socket = dir.join("control.sock").display().to_string();
         let cfg = dir.join("sim.toml");
         std::fs::write(&cfg, config(&socket, name)).unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        // systemd sets WATCHDOG_PID to the service's PID along with WATCHDOG_USEC: a shell
+        // that execs the daemon knows that PID in advance.
+        let mut cmd = if env.iter().any(|(k, _)| *k == "WATCHDOG_USEC") {
+            let mut c = Command::new("sh");
+            c.args(["-c", "export WATCHDOG_PID=$$; exec \"$0\" \"$@\""])
+                .arg(env!("CARGO_BIN_EXE_rtobd"));
+            c
+        } else {
+            Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        };
+        let mut child = cmd
             .arg("--config")
             .arg(&cfg)
             .env("RTOBD_LOG", "info")
@@ -179,10 +189,10 @@ fn daemon_runs_takes_commands_and_stops_safely() {
 
     // Mode change through rtobctl.
     let (ok, text) = d.ctl("mode hold");
-    assert!(ok, "{text}");
+    assert!(ok, "{text}\n{}", d.drain());
     d.wait_for("mode bilateral -> hold", Duration::from_secs(2));
     let (ok, text) = d.ctl("mode warp");
-    assert!(!ok && text.contains("unknown mode `warp`"), "{text}");
+    assert!(!ok && text.contains("invalid value 'warp'"), "{text}");
 
     // E-stop latches, refuses modes, and clears.
     let (ok, text) = d.ctl("estop");
@@ -277,7 +287,7 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
             if let Ok(n) = sock.recv(&mut buf) {
                 got.push((
                     Instant::now(),
-                    String::from_utf8_lossy(&buf[..n]).to_string(),
+                    String::from_utf8_lossy(&buf[..n]).trim_end().to_string(),
                 ));
             }
         }
@@ -288,7 +298,10 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
         first.iter().any(|(_, m)| m.starts_with("READY=1")),
         "READY=1 sent: {first:?}"
     );
-    let keepalives = first.iter().filter(|(_, m)| m == "WATCHDOG=1").count();
+    let keepalives = first
+        .iter()
+        .filter(|(_, m)| m.trim_end() == "WATCHDOG=1")
+        .count();
     // Keep-alive every WATCHDOG_USEC/2 = 100 ms: about 10 in 1-2 s.
     assert!(keepalives >= 5, "keep-alives while running: {keepalives}");
 
@@ -309,12 +322,12 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        !during.iter().any(|(_, m)| m == "WATCHDOG=1"),
+        !during.iter().any(|(_, m)| m.trim_end() == "WATCHDOG=1"),
         "no keep-alive while stalled: {during:?}"
     );
     let after = collect(Duration::from_secs(1));
     assert!(
-        after.iter().any(|(_, m)| m == "WATCHDOG=1"),
+        after.iter().any(|(_, m)| m.trim_end() == "WATCHDOG=1"),
         "keep-alives resume: {after:?}"
     );
 }

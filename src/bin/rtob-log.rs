@@ -1,7 +1,7 @@
 //! rtob-log: records rtobd's shared-memory estimates and status to CSV and MCAP, shows a
 //! live rate/drop line, and plots CSV recordings. Run `rtob-log --help`.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
     fault, EstimateSample, EstimateSubscriber, Mode, ServiceNames, StatusSample, StatusSubscriber,
@@ -13,127 +13,73 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-const HELP: &str = "\
-rtob-log: record rtobd's shared-memory estimates and status.
-
-USAGE:
-    rtob-log [--csv FILE] [--mcap FILE] [--duration S] [--axes N]
-             [--service NAME] [--status-service NAME]
-    rtob-log --plot FILE.csv --out DIR
-    rtob-log --help
-
-RECORDING (default mode; stops after --duration or on Ctrl-C / SIGTERM):
-    --csv FILE            Write every estimate sample as a CSV row to FILE. Header:
-                          t_s,monotonic_ns,cycle,mode,fault_flags, then per axis k
-                          axisK_position_rad, axisK_velocity_rad_s, axisK_current_cmd_a,
-                          axisK_dob_nm, axisK_rtob_nm, axisK_gravity_nm, axisK_friction_nm,
-                          axisK_torque_cmd_nm. t_s counts from the first recorded sample.
-    --mcap FILE           Write estimates (/rtobd/estimate) and status (/rtobd/status) as
-                          JSON messages with JSON schemas to an MCAP file (Foxglove, the
-                          `mcap` Python package). Log times are the daemon's monotonic
-                          stamps mapped to wall-clock time. Indexed, uncompressed chunks;
-                          both files are flushed once a second, so a killed rtob-log
-                          loses at most the last second (the MCAP summary is written on
-                          a clean stop only; readers recover the chunks without it).
-    --duration S          Stop after S seconds (decimal allowed). Default: until Ctrl-C.
-    --axes N              Number of axes in the CSV (1..=16). Default: the axis count of
-                          the first sample received.
-    --service NAME        Estimate publish-subscribe service (default rtobd/estimate);
-                          its event service is NAME/event.
-    --status-service NAME Status service (default rtobd/status); event NAME/event.
-    Without --csv and --mcap, only the live line is shown (a monitor).
-
-    Live line on stderr, once a second: samples/s over the last second, samples so far,
-    drops (gaps in the cycle counter: samples the daemon published that this reader lost,
-    e.g. because it fell more than 32 samples behind), restarts (the cycle counter went
-    backwards: the daemon restarted), and the latest status (mode, faults, overruns).
-
-PLOTTING:
-    --plot FILE.csv       Render a CSV recording made with --csv to PNG files:
-                          axisK.png (position, velocity, current, torques) per axis and
-                          rtob.png (every axis's RTOB estimate).
-    --out DIR             Directory for the PNG files (created if missing). Required
-                          with --plot.
-
-    --help, -h            Show this help.
-";
-
-#[derive(Debug, Default)]
+/// Record rtobd's shared-memory estimates and status to CSV and MCAP, with a live
+/// rate/drop line; or plot a CSV recording.
+///
+/// Recording (the default; stops after --duration or on Ctrl-C / SIGTERM). Without --csv
+/// and --mcap only the live line is shown (a monitor). The live line on stderr, once a
+/// second: samples/s over the last second, samples so far, drops (gaps in the cycle
+/// counter: samples the daemon published that this reader lost), restarts (the cycle
+/// counter went backwards: the daemon restarted), and the latest status (mode, faults,
+/// overruns).
+#[derive(Debug, Default, clap::Parser)]
+#[command(name = "rtob-log", version)]
 struct Options {
+    /// Write every estimate sample as a CSV row. Header: t_s,monotonic_ns,cycle,mode,
+    /// fault_flags, then per axis k axisK_position_rad, axisK_velocity_rad_s,
+    /// axisK_current_cmd_a, axisK_dob_nm, axisK_rtob_nm, axisK_gravity_nm,
+    /// axisK_friction_nm, axisK_torque_cmd_nm. t_s counts from the first recorded sample.
+    #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
+    /// Write estimates (/rtobd/estimate) and status (/rtobd/status) as JSON messages with
+    /// JSON schemas to an MCAP file (Foxglove, the `mcap` Python package). Log times are
+    /// the daemon's monotonic stamps mapped to wall-clock time. Indexed, uncompressed
+    /// chunks; flushed once a second, so a killed rtob-log loses at most the last second
+    /// (the summary is written on a clean stop only; readers recover the chunks).
+    #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
+    /// Stop after S seconds (decimal allowed) [default: until Ctrl-C].
+    #[arg(long, value_name = "S", value_parser = positive_duration)]
     duration: Option<Duration>,
-    axes: Option<usize>,
+    /// Number of axes in the CSV [default: the axis count of the first sample].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=MAX_AXES as i64))]
+    axes: Option<u16>,
+    /// Estimate publish-subscribe service [default: rtobd/estimate]; its event service is
+    /// NAME/event.
+    #[arg(long, value_name = "NAME")]
     service: Option<String>,
+    /// Status service [default: rtobd/status]; its event service is NAME/event.
+    #[arg(long, value_name = "NAME")]
     status_service: Option<String>,
+    /// Render a CSV recording made with --csv to PNG files: axisK.png (position,
+    /// velocity, current, torques) per axis and rtob.png (every axis's RTOB).
+    #[arg(long, value_name = "FILE.csv", requires = "out")]
     plot: Option<PathBuf>,
+    /// Directory for the PNG files of --plot (created if missing).
+    #[arg(long, value_name = "DIR", requires = "plot")]
     out: Option<PathBuf>,
-    help: bool,
 }
 
+fn positive_duration(s: &str) -> Result<Duration, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(Duration::from_secs_f64(x)),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
+}
+
+#[cfg(test)]
 fn parse_args(args: impl IntoIterator<Item = String>) -> Result<Options> {
-    let mut o = Options::default();
-    let mut it = args.into_iter();
-    while let Some(arg) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .with_context(|| format!("{name} needs a value (see --help)"))
-        };
-        match arg.as_str() {
-            "--help" | "-h" => o.help = true,
-            "--csv" => o.csv = Some(value("--csv")?.into()),
-            "--mcap" => o.mcap = Some(value("--mcap")?.into()),
-            "--duration" => {
-                let v = value("--duration")?;
-                let s: f64 = v
-                    .parse()
-                    .with_context(|| format!("--duration {v:?} is not a number of seconds"))?;
-                if !(s.is_finite() && s > 0.0) {
-                    bail!("--duration must be a positive number of seconds, got {v}");
-                }
-                o.duration = Some(Duration::from_secs_f64(s));
-            }
-            "--axes" => {
-                let v = value("--axes")?;
-                let n: usize = v
-                    .parse()
-                    .with_context(|| format!("--axes {v:?} is not a whole number"))?;
-                if !(1..=MAX_AXES).contains(&n) {
-                    bail!("--axes must be between 1 and {MAX_AXES}, got {n}");
-                }
-                o.axes = Some(n);
-            }
-            "--service" => o.service = Some(value("--service")?),
-            "--status-service" => o.status_service = Some(value("--status-service")?),
-            "--plot" => o.plot = Some(value("--plot")?.into()),
-            "--out" => o.out = Some(value("--out")?.into()),
-            other => bail!("unknown argument {other:?} (see --help)"),
-        }
-    }
-    if o.plot.is_some() != o.out.is_some() {
-        bail!("--plot and --out go together (see --help)");
-    }
-    Ok(o)
+    let argv = std::iter::once("rtob-log".to_string()).chain(args);
+    Ok(<Options as clap::Parser>::try_parse_from(argv)?)
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
-}
-
-/// SIGINT/SIGTERM set [`STOP`]. No SA_RESTART, so a blocked wait returns at once.
+/// SIGINT/SIGTERM set [`STOP`]; the recording loop sees it within its 100 ms wait.
 fn install_signal_handlers() -> Result<()> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: a zeroed sigaction is valid; the handler only stores to an atomic.
-        unsafe {
-            let mut sa: libc::sigaction = std::mem::zeroed();
-            sa.sa_sigaction = on_signal as *const () as libc::sighandler_t;
-            libc::sigemptyset(&mut sa.sa_mask);
-            if libc::sigaction(sig, &sa, std::ptr::null_mut()) != 0 {
-                bail!("sigaction({sig}): {}", std::io::Error::last_os_error());
-            }
-        }
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // SAFETY: the action only stores to an atomic, which is async-signal-safe.
+        unsafe { signal_hook::low_level::register(sig, || STOP.store(true, Ordering::Relaxed)) }?;
     }
     Ok(())
 }
@@ -269,7 +215,7 @@ fn record(o: &Options) -> Result<()> {
             Some(p) => Some(Csv::Pending(create(p)?)),
             None => None,
         },
-        csv_axes: o.axes,
+        csv_axes: o.axes.map(usize::from),
         mcap: match &o.mcap {
             Some(p) => Some(McapRecorder::new(BufWriter::new(create(p)?))?),
             None => None,
@@ -349,11 +295,7 @@ fn record(o: &Options) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    let o = parse_args(std::env::args().skip(1))?;
-    if o.help {
-        print!("{HELP}");
-        return Ok(());
-    }
+    let o = <Options as clap::Parser>::parse();
     if let (Some(csv), Some(out)) = (&o.plot, &o.out) {
         for p in plot_csv(csv, out)? {
             println!("{}", p.display());
@@ -380,7 +322,7 @@ mod tests {
         assert_eq!(o.csv, Some("a.csv".into()));
         assert_eq!(o.mcap, Some("b.mcap".into()));
         assert_eq!(o.duration, Some(Duration::from_millis(2500)));
-        assert_eq!(o.axes, Some(3));
+        assert_eq!(o.axes, Some(3u16));
         assert_eq!(o.service.as_deref(), Some("x/y"));
         assert_eq!(o.status_service.as_deref(), Some("z"));
         let o = parse_args(args("--plot r.csv --out d")).unwrap();
@@ -404,6 +346,9 @@ mod tests {
 
     #[test]
     fn help_mentions_every_option() {
+        use clap::CommandFactory;
+        Options::command().debug_assert();
+        let help = Options::command().render_long_help().to_string();
         for opt in [
             "--csv",
             "--mcap",
@@ -415,7 +360,7 @@ mod tests {
             "--out",
             "--help",
         ] {
-            assert!(HELP.contains(opt), "{opt}");
+            assert!(help.contains(opt), "{opt}");
         }
     }
 }

@@ -1,46 +1,107 @@
-//! `rtobctl`: command the running rtobd over its control socket.
+//! `rtobctl`: command the running rtobd over its control socket. Argument parsing and
+//! one request/reply exchange; the protocol is `rtobd::daemon::control`.
 
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
+use std::path::PathBuf;
 use std::time::Duration;
 
-const USAGE: &str = "\
-usage: rtobctl [--socket PATH] <request>
+/// Command the running rtobd over its control socket.
+///
+/// Exit status: 0 ok, 1 refused or error, 2 cannot reach the daemon.
+#[derive(Debug, Parser)]
+#[command(name = "rtobctl", version)]
+struct Cli {
+    /// The daemon's `[daemon] command-socket` (config/sim.toml uses
+    /// /tmp/rtobd-sim/control.sock).
+    #[arg(
+        long,
+        value_name = "PATH",
+        env = "RTOBD_SOCKET",
+        default_value = "/run/rtobd/control.sock"
+    )]
+    socket: PathBuf,
+    #[command(subcommand)]
+    request: Request,
+}
 
-requests:
-  status                       mode, faults and each axis's estimates
-  stats                        loop statistics: overruns, missed feedback, latencies
-  mode <idle|hold|bilateral|identify>
-                               switch mode (bumpless); refused while faulted
-  estop                        emergency stop: safe stop, drives disabled, fault latched
-  clear-fault                  clear a latched fault (refused while its cause persists);
-                               drives re-enable in idle with zero torque
-  identify-velocity <axis> <rad/s|stop>
-                               identification motion of one axis (identify mode)
+#[derive(Debug, Subcommand)]
+enum Request {
+    /// Mode, faults and each axis's estimates.
+    Status,
+    /// Loop statistics: overruns, missed feedback, send and receive failures, latencies.
+    Stats,
+    /// Switch mode (bumpless); refused while faulted.
+    Mode {
+        #[arg(value_enum)]
+        mode: ModeArg,
+    },
+    /// Emergency stop: safe stop, drives disabled, fault latched.
+    Estop,
+    /// Clear a latched fault (refused while its cause persists); the drives re-enable in
+    /// idle with zero torque.
+    ClearFault,
+    /// Identification motion of one axis at a motor speed (identify mode), or `stop`.
+    IdentifyVelocity {
+        /// Axis name.
+        axis: String,
+        /// Motor rad/s, or `stop`.
+        #[arg(value_name = "RAD_S|stop", allow_hyphen_values = true)]
+        speed: String,
+    },
+    /// Block the daemon's real-time thread for MS ms (tests of the systemd watchdog;
+    /// accepted only by a daemon started with RTOBD_DEBUG_COMMANDS=1).
+    #[command(hide = true)]
+    DebugStall { ms: u32 },
+    /// Print a shell completion script.
+    Completions {
+        #[arg(value_name = "SHELL")]
+        shell: clap_complete::Shell,
+    },
+}
 
---socket: the daemon's [daemon] command-socket (default $RTOBD_SOCKET, else
-/run/rtobd/control.sock; config/sim.toml uses /tmp/rtobd-sim/control.sock).
-Exit status: 0 ok, 1 refused or error, 2 cannot reach the daemon.
-";
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ModeArg {
+    Idle,
+    Hold,
+    Bilateral,
+    Identify,
+}
+
+/// The request line the daemon reads.
+fn request_line(r: &Request) -> String {
+    match r {
+        Request::Status => "status".into(),
+        Request::Stats => "stats".into(),
+        Request::Mode { mode } => format!(
+            "mode {}",
+            mode.to_possible_value()
+                .expect("no skipped values")
+                .get_name()
+        ),
+        Request::Estop => "estop".into(),
+        Request::ClearFault => "clear-fault".into(),
+        Request::IdentifyVelocity { axis, speed } => format!("identify-velocity {axis} {speed}"),
+        Request::DebugStall { ms } => format!("debug-stall {ms}"),
+        Request::Completions { .. } => unreachable!("handled locally"),
+    }
+}
 
 fn main() {
-    let mut args: Vec<String> = std::env::args().skip(1).collect();
-    if args.is_empty() || args.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        std::process::exit(if args.is_empty() { 1 } else { 0 });
+    let cli = Cli::parse();
+    if let Request::Completions { shell } = cli.request {
+        clap_complete::generate(
+            shell,
+            &mut Cli::command(),
+            "rtobctl",
+            &mut std::io::stdout(),
+        );
+        return;
     }
-    let mut socket =
-        std::env::var("RTOBD_SOCKET").unwrap_or_else(|_| "/run/rtobd/control.sock".to_string());
-    if let Some(i) = args.iter().position(|a| a == "--socket") {
-        if i + 1 >= args.len() {
-            eprintln!("--socket needs a path");
-            std::process::exit(1);
-        }
-        socket = args.remove(i + 1);
-        args.remove(i);
-    }
-    let request = args.join(" ");
-    let mut stream = match UnixStream::connect(&socket) {
+    let socket = cli.socket.display().to_string();
+    let request = request_line(&cli.request);
+    let mut stream = match UnixStream::connect(&cli.socket) {
         Ok(s) => s,
         Err(e) => {
             eprintln!(
@@ -70,5 +131,29 @@ fn main() {
     } else {
         eprint!("{reply}");
         std::process::exit(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn requests_become_the_protocol_lines() {
+        Cli::command().debug_assert();
+        let line = |args: &[&str]| {
+            let mut v = vec!["rtobctl"];
+            v.extend_from_slice(args);
+            request_line(&Cli::try_parse_from(v).unwrap().request)
+        };
+        assert_eq!(line(&["status"]), "status");
+        assert_eq!(line(&["mode", "bilateral"]), "mode bilateral");
+        assert_eq!(line(&["clear-fault"]), "clear-fault");
+        assert_eq!(
+            line(&["identify-velocity", "master", "-40"]),
+            "identify-velocity master -40"
+        );
+        assert!(Cli::try_parse_from(["rtobctl", "mode", "fast"]).is_err());
+        assert!(Cli::try_parse_from(["rtobctl"]).is_err());
     }
 }

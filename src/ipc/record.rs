@@ -3,6 +3,8 @@
 
 use super::mcap;
 use super::{fault, AxisEstimate, EstimateSample, Mode, StatusSample, MAX_AXES};
+use serde::Serialize;
+use serde_json::json;
 use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -105,117 +107,179 @@ pub const ESTIMATE_TOPIC: &str = "/rtobd/estimate";
 /// MCAP topic of the status.
 pub const STATUS_TOPIC: &str = "/rtobd/status";
 
-const AXIS_SCHEMA_PROPERTIES: &str = r#"{"position_rad":{"type":"number"},"velocity_rad_s":{"type":"number"},"current_cmd_a":{"type":"number"},"dob_nm":{"type":"number"},"rtob_nm":{"type":"number"},"gravity_nm":{"type":"number"},"friction_nm":{"type":"number"},"torque_cmd_nm":{"type":"number"}}"#;
+/// JSON Schema of one axis in the estimate messages: every [`AXIS_COLUMNS`] entry a
+/// number (non-finite floats are written as `null`).
+fn axis_schema() -> serde_json::Value {
+    let props: serde_json::Map<String, serde_json::Value> = AXIS_COLUMNS
+        .iter()
+        .map(|c| (c.to_string(), json!({"type": "number"})))
+        .collect();
+    json!({"type": "object", "properties": props})
+}
 
 /// JSON Schema of the estimate messages (non-finite floats are `null`).
 pub fn estimate_json_schema() -> String {
-    format!(
-        concat!(
-            r#"{{"title":"rtobd.EstimateSample","type":"object","properties":{{"#,
-            r#""layout_version":{{"type":"integer"}},"cycle":{{"type":"integer"}},"#,
-            r#""monotonic_ns":{{"type":"integer"}},"mode":{{"type":"integer"}},"#,
-            r#""mode_name":{{"type":"string"}},"fault_flags":{{"type":"integer"}},"#,
-            r#""faults":{{"type":"array","items":{{"type":"string"}}}},"#,
-            r#""axes":{{"type":"array","items":{{"type":"object","properties":{}}}}}}}}}"#
-        ),
-        AXIS_SCHEMA_PROPERTIES
-    )
+    json!({
+        "title": "rtobd.EstimateSample",
+        "type": "object",
+        "properties": {
+            "layout_version": {"type": "integer"},
+            "cycle": {"type": "integer"},
+            "monotonic_ns": {"type": "integer"},
+            "mode": {"type": "integer"},
+            "mode_name": {"type": "string"},
+            "fault_flags": {"type": "integer"},
+            "faults": {"type": "array", "items": {"type": "string"}},
+            "axes": {"type": "array", "items": axis_schema()},
+        }
+    })
+    .to_string()
 }
 
 /// JSON Schema of the status messages.
-pub const STATUS_JSON_SCHEMA: &str = concat!(
-    r#"{"title":"rtobd.StatusSample","type":"object","properties":{"#,
-    r#""layout_version":{"type":"integer"},"mode":{"type":"integer"},"mode_name":{"type":"string"},"#,
-    r#""fault_flags":{"type":"integer"},"faults":{"type":"array","items":{"type":"string"}},"#,
-    r#""faulted_axis_mask":{"type":"integer"},"cycles":{"type":"integer"},"overruns":{"type":"integer"},"#,
-    r#""missed_frames":{"type":"integer"},"monotonic_ns":{"type":"integer"},"#,
-    r#""wakeup_latency_p50_ns":{"type":"integer"},"wakeup_latency_p90_ns":{"type":"integer"},"#,
-    r#""wakeup_latency_p99_ns":{"type":"integer"},"wakeup_latency_max_ns":{"type":"integer"},"#,
-    r#""compute_p50_ns":{"type":"integer"},"compute_p99_ns":{"type":"integer"},"#,
-    r#""compute_max_ns":{"type":"integer"},"bus_load_pct":{"type":"number"},"#,
-    r#""dropped_events":{"type":"integer"},"last_fault_cycle":{"type":"integer"}}}"#
-);
+pub fn status_json_schema() -> String {
+    let integer = json!({"type": "integer"});
+    let mut props = serde_json::Map::new();
+    for key in [
+        "layout_version",
+        "mode",
+        "fault_flags",
+        "faulted_axis_mask",
+        "cycles",
+        "overruns",
+        "missed_frames",
+        "monotonic_ns",
+        "wakeup_latency_p50_ns",
+        "wakeup_latency_p90_ns",
+        "wakeup_latency_p99_ns",
+        "wakeup_latency_max_ns",
+        "compute_p50_ns",
+        "compute_p99_ns",
+        "compute_max_ns",
+        "dropped_events",
+        "last_fault_cycle",
+    ] {
+        props.insert(key.into(), integer.clone());
+    }
+    props.insert("mode_name".into(), json!({"type": "string"}));
+    props.insert(
+        "faults".into(),
+        json!({"type": "array", "items": {"type": "string"}}),
+    );
+    props.insert("bus_load_pct".into(), json!({"type": "number"}));
+    json!({"title": "rtobd.StatusSample", "type": "object", "properties": props}).to_string()
+}
 
-fn json_f64(out: &mut String, v: f64) {
-    if v.is_finite() {
-        let _ = write!(out, "{v}");
-    } else {
-        out.push_str("null");
+/// The message form of one axis ([`AXIS_COLUMNS`] order).
+#[derive(Serialize)]
+struct AxisJson {
+    position_rad: f64,
+    velocity_rad_s: f64,
+    current_cmd_a: f64,
+    dob_nm: f64,
+    rtob_nm: f64,
+    gravity_nm: f64,
+    friction_nm: f64,
+    torque_cmd_nm: f64,
+}
+
+impl From<&AxisEstimate> for AxisJson {
+    fn from(a: &AxisEstimate) -> Self {
+        Self {
+            position_rad: a.position_rad,
+            velocity_rad_s: a.velocity_rad_s,
+            current_cmd_a: a.current_cmd_a,
+            dob_nm: a.dob_nm,
+            rtob_nm: a.rtob_nm,
+            gravity_nm: a.gravity_nm,
+            friction_nm: a.friction_nm,
+            torque_cmd_nm: a.torque_cmd_nm,
+        }
     }
 }
 
-fn json_mode_and_faults(out: &mut String, mode: u32, flags: u32) {
-    let name = Mode::from_u32(mode).map_or("unknown", Mode::name);
-    let _ = write!(
-        out,
-        r#""mode":{mode},"mode_name":"{name}","fault_flags":{flags},"faults":["#
-    );
-    for (k, n) in fault::names(flags).enumerate() {
-        if k > 0 {
-            out.push(',');
-        }
-        let _ = write!(out, "\"{n}\"");
-    }
-    out.push(']');
+/// The message form of an estimate sample (only the `axis_count` valid axes).
+#[derive(Serialize)]
+struct EstimateJson {
+    layout_version: u32,
+    cycle: u64,
+    monotonic_ns: u64,
+    mode: u32,
+    mode_name: &'static str,
+    fault_flags: u32,
+    faults: Vec<&'static str>,
+    axes: Vec<AxisJson>,
 }
 
-/// Appends the JSON form of an estimate (only the `axis_count` valid axes) to `out`.
-pub fn estimate_json(out: &mut String, s: &EstimateSample) {
-    let _ = write!(
-        out,
-        r#"{{"layout_version":{},"cycle":{},"monotonic_ns":{},"#,
-        s.layout_version, s.cycle, s.monotonic_ns
-    );
-    json_mode_and_faults(out, s.mode, s.fault_flags);
-    out.push_str(r#","axes":["#);
-    for (k, a) in s.active_axes().iter().enumerate() {
-        if k > 0 {
-            out.push(',');
-        }
-        out.push('{');
-        for (j, (name, v)) in AXIS_COLUMNS.iter().zip(axis_values(a)).enumerate() {
-            if j > 0 {
-                out.push(',');
-            }
-            let _ = write!(out, "\"{name}\":");
-            json_f64(out, v);
-        }
-        out.push('}');
-    }
-    out.push_str("]}");
+/// The message form of a status sample.
+#[derive(Serialize)]
+struct StatusJson {
+    layout_version: u32,
+    mode: u32,
+    mode_name: &'static str,
+    fault_flags: u32,
+    faults: Vec<&'static str>,
+    faulted_axis_mask: u32,
+    cycles: u64,
+    overruns: u64,
+    missed_frames: u64,
+    monotonic_ns: u64,
+    wakeup_latency_p50_ns: u32,
+    wakeup_latency_p90_ns: u32,
+    wakeup_latency_p99_ns: u32,
+    wakeup_latency_max_ns: u32,
+    compute_p50_ns: u32,
+    compute_p99_ns: u32,
+    compute_max_ns: u32,
+    bus_load_pct: f32,
+    dropped_events: u64,
+    last_fault_cycle: u64,
 }
 
-/// Appends the JSON form of a status sample to `out`.
-pub fn status_json(out: &mut String, s: &StatusSample) {
-    let _ = write!(out, r#"{{"layout_version":{},"#, s.layout_version);
-    json_mode_and_faults(out, s.mode, s.fault_flags);
-    let _ = write!(
-        out,
-        concat!(
-            r#","faulted_axis_mask":{},"cycles":{},"overruns":{},"missed_frames":{},"#,
-            r#""monotonic_ns":{},"wakeup_latency_p50_ns":{},"wakeup_latency_p90_ns":{},"#,
-            r#""wakeup_latency_p99_ns":{},"wakeup_latency_max_ns":{},"compute_p50_ns":{},"#,
-            r#""compute_p99_ns":{},"compute_max_ns":{},"bus_load_pct":"#
-        ),
-        s.faulted_axis_mask,
-        s.cycles,
-        s.overruns,
-        s.missed_frames,
-        s.monotonic_ns,
-        s.wakeup_latency_p50_ns,
-        s.wakeup_latency_p90_ns,
-        s.wakeup_latency_p99_ns,
-        s.wakeup_latency_max_ns,
-        s.compute_p50_ns,
-        s.compute_p99_ns,
-        s.compute_max_ns,
-    );
-    json_f64(out, f64::from(s.bus_load_pct));
-    let _ = write!(
-        out,
-        r#","dropped_events":{},"last_fault_cycle":{}}}"#,
-        s.dropped_events, s.last_fault_cycle
-    );
+fn mode_name(mode: u32) -> &'static str {
+    Mode::from_u32(mode).map_or("unknown", Mode::name)
+}
+
+/// The JSON form of an estimate (only the `axis_count` valid axes), written to `out`.
+pub fn estimate_json(out: &mut Vec<u8>, s: &EstimateSample) {
+    let m = EstimateJson {
+        layout_version: s.layout_version,
+        cycle: s.cycle,
+        monotonic_ns: s.monotonic_ns,
+        mode: s.mode,
+        mode_name: mode_name(s.mode),
+        fault_flags: s.fault_flags,
+        faults: fault::names(s.fault_flags).collect(),
+        axes: s.active_axes().iter().map(AxisJson::from).collect(),
+    };
+    serde_json::to_writer(out, &m).expect("plain numbers and strings always serialise");
+}
+
+/// The JSON form of a status sample, written to `out`.
+pub fn status_json(out: &mut Vec<u8>, s: &StatusSample) {
+    let m = StatusJson {
+        layout_version: s.layout_version,
+        mode: s.mode,
+        mode_name: mode_name(s.mode),
+        fault_flags: s.fault_flags,
+        faults: fault::names(s.fault_flags).collect(),
+        faulted_axis_mask: s.faulted_axis_mask,
+        cycles: s.cycles,
+        overruns: s.overruns,
+        missed_frames: s.missed_frames,
+        monotonic_ns: s.monotonic_ns,
+        wakeup_latency_p50_ns: s.wakeup_latency_p50_ns,
+        wakeup_latency_p90_ns: s.wakeup_latency_p90_ns,
+        wakeup_latency_p99_ns: s.wakeup_latency_p99_ns,
+        wakeup_latency_max_ns: s.wakeup_latency_max_ns,
+        compute_p50_ns: s.compute_p50_ns,
+        compute_p99_ns: s.compute_p99_ns,
+        compute_max_ns: s.compute_max_ns,
+        bus_load_pct: s.bus_load_pct,
+        dropped_events: s.dropped_events,
+        last_fault_cycle: s.last_fault_cycle,
+    };
+    serde_json::to_writer(out, &m).expect("plain numbers and strings always serialise");
 }
 
 /// Writes estimates and status to MCAP: one `jsonschema` schema and one `json` channel
@@ -226,7 +290,7 @@ pub struct McapRecorder<W: Write> {
     status_channel: u16,
     estimate_seq: u32,
     status_seq: u32,
-    json: String,
+    json: Vec<u8>,
 }
 
 impl<W: Write> McapRecorder<W> {
@@ -242,7 +306,7 @@ impl<W: Write> McapRecorder<W> {
         let ss = writer.add_schema(
             "rtobd.StatusSample",
             "jsonschema",
-            STATUS_JSON_SCHEMA.as_bytes(),
+            status_json_schema().as_bytes(),
         )?;
         let estimate_channel = writer.add_channel(es, ESTIMATE_TOPIC, "json", &[])?;
         let status_channel = writer.add_channel(ss, STATUS_TOPIC, "json", &[])?;
@@ -252,7 +316,7 @@ impl<W: Write> McapRecorder<W> {
             status_channel,
             estimate_seq: 0,
             status_seq: 0,
-            json: String::with_capacity(4096),
+            json: Vec::with_capacity(4096),
         })
     }
 
@@ -262,13 +326,8 @@ impl<W: Write> McapRecorder<W> {
         estimate_json(&mut self.json, s);
         let seq = self.estimate_seq;
         self.estimate_seq = seq.wrapping_add(1);
-        self.writer.write_message(
-            self.estimate_channel,
-            seq,
-            time_ns,
-            time_ns,
-            self.json.as_bytes(),
-        )
+        self.writer
+            .write_message(self.estimate_channel, seq, time_ns, time_ns, &self.json)
     }
 
     /// Records a status sample with log and publish time `time_ns` (ns since the epoch).
@@ -277,13 +336,8 @@ impl<W: Write> McapRecorder<W> {
         status_json(&mut self.json, s);
         let seq = self.status_seq;
         self.status_seq = seq.wrapping_add(1);
-        self.writer.write_message(
-            self.status_channel,
-            seq,
-            time_ns,
-            time_ns,
-            self.json.as_bytes(),
-        )
+        self.writer
+            .write_message(self.status_channel, seq, time_ns, time_ns, &self.json)
     }
 
     /// Flushes the underlying writer.

@@ -465,7 +465,7 @@ fn mcap_recording_parses_back_with_the_minimal_reader() {
     assert_eq!(summary.opcodes, expected);
 
     let first = String::from_utf8(summary.first_payloads[&0].clone()).unwrap();
-    assert!(first.starts_with(r#"{"layout_version":2,"cycle":0,"monotonic_ns":1000000000,"mode":2,"mode_name":"bilateral","fault_flags":4,"faults":["DRIVE_FAULT"],"axes":[{"position_rad":0,"#), "{first}");
+    assert!(first.starts_with(r#"{"layout_version":2,"cycle":0,"monotonic_ns":1000000000,"mode":2,"mode_name":"bilateral","fault_flags":4,"faults":["DRIVE_FAULT"],"axes":[{"position_rad":0.0,"#), "{first}");
     assert!(first.contains(r#""rtob_nm":null"#), "{first}");
     assert_eq!(first.matches("position_rad").count(), 2);
 }

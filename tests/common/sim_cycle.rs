@@ -4,8 +4,8 @@
 use crossbeam_channel::{bounded, Receiver, Sender};
 use rtobd::bus::CanBus;
 use rtobd::config::Config;
+use rtobd::daemon::lifecycle::bring_up;
 use rtobd::daemon::setup::cycle_parts;
-use rtobd::rt::bringup::bring_up_cia402;
 use rtobd::rt::{AxisSpec, Command, Cycle, Event, NoTelemetry};
 use rtobd::sim::Environment;
 
@@ -31,9 +31,7 @@ pub fn cycle_on<B: CanBus>(
     Vec<AxisSpec>,
 ) {
     let parts = cycle_parts(cfg).unwrap();
-    for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, 200_000_000).unwrap();
-    }
+    bring_up(&mut bus, &parts, 200_000_000).unwrap();
     let (cmd_tx, cmd_rx) = bounded::<Command>(16);
     let (ev_tx, ev_rx) = bounded::<Event>(100_000);
     let cycle = parts.build_cycle(bus, NoTelemetry, cmd_rx, ev_tx);

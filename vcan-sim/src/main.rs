@@ -13,114 +13,88 @@ use rtobd::sim::drive::FrameQueue;
 use rtobd::sim::SimClock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-const USAGE: &str = "\
-usage: vcan-sim [options]
-
-Simulates CAN motor drives on a SocketCAN interface: CiA 402 drives in cyclic
-synchronous torque mode (SDO server, NMT, SYNC, PDOs, heartbeat, EMCY, power state
-machine, SYNC/RPDO/host-heartbeat watchdog) and MIT-mode motors (CubeMars AK, Damiao
-DM), each with its own plant: DC motor, 1/80 gearbox, gravity link, friction,
-parameter variation, encoder quantisation, disturbances, wall and operator hand.
-
-options:
-  --interface IF     SocketCAN interface (default vcan0; any canX works)
-  --config FILE      TOML file (keys: interface, step-us, substep-us (plant RK4
-                     step, default 10), truth-service, clock = wall |
-                     sync-locked (one SYNC period of physics per SYNC received,
-                     whatever the host's speed), sync-period-us (default: the
-                     master's 0x1006), free-run-after-ms (sync-locked: host time
-                     without SYNC after which time follows the host, default
-                     500), realtime-priority (SCHED_FIFO 1..=99),
-                     cpu-affinity (CPU list), [[drive]] with
-                     name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
-                     reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms,
-                     inertia-variation-pct, torque-constant-variation-pct,
-                     link-mass-kg, link-com-m, link-offset-rad, quantise-encoder,
-                     current-lag-ms, initial-angle-rad, seed, holding-brake
-                     (CiA 402, default true: engaged outside Operation
-                     enabled), [drive.disturbance]
-                     kind/amplitude-nm/frequency-hz, [drive.wall], [drive.hand]).
-                     Without a file: two CiA 402 drives, nodes 1 (hand-driven) and 2.
-  --step-us N        physics and timer tick in microseconds (default 100)
-  --duration S       stop after S seconds (default: run until SIGINT/SIGTERM)
-  --print            print each drive's ground truth ten times a second
-  --eds              print the EDS (CiA 306) of the simulated CiA 402 drive and exit
-                     (shipped as vcan-sim/rtobd-sim-cia402.eds; load it in
-                     python-canopen or a vendor tool)
-
-Ground truth (angle, velocity, current, applied torque, external torque = the RTOB's
-target, eq. 33 disturbance = the DOB's target, gravity, friction) of every drive is
-published each millisecond on the iceoryx2 service `truth-service` (default
-vcan-sim/truth, layout rtobd::ipc::truth::TruthSample).
-  --help             this text
-
-Try it with can-utils: `candump vcan0`, and move drive 1 through its state machine:
-  cansend vcan0 000#0101          NMT start node 1
-  cansend vcan0 601#2B40600006000000   controlword = shutdown (SDO write 0x6040)
-  cansend vcan0 601#4041600000000000   read the statusword (answer on 0x581)
-";
+/// Simulated CAN motor drives on a SocketCAN interface: CiA 402 drives in cyclic
+/// synchronous torque mode (SDO server, NMT, SYNC, PDOs, heartbeat, EMCY, power state
+/// machine, holding brake, supervision as the master configures it) and MIT-mode motors
+/// (CubeMars AK, Damiao DM), each with its own plant: DC motor, 1/80 gearbox, gravity
+/// link, friction, parameter variation, encoder quantisation, disturbances, wall and
+/// operator hand.
+///
+/// Configuration file keys: interface, step-us, substep-us (plant RK4 step, default 10),
+/// truth-service, clock = wall | sync-locked (one SYNC period of physics per SYNC
+/// received, whatever the host's speed), sync-period-us (default: the master's 0x1006),
+/// free-run-after-ms (sync-locked: host time without SYNC after which time follows the
+/// host, default 500), realtime-priority (SCHED_FIFO 1..=99), cpu-affinity, and
+/// [[drive]] with name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
+/// reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms, inertia-variation-pct,
+/// torque-constant-variation-pct, link-mass-kg, link-com-m, link-offset-rad,
+/// quantise-encoder, current-lag-ms, initial-angle-rad, seed, holding-brake (CiA 402,
+/// default true), [drive.disturbance] kind/amplitude-nm/frequency-hz, [drive.wall],
+/// [drive.hand]. Without a file: two CiA 402 drives, nodes 1 (hand-driven) and 2.
+///
+/// Ground truth (angle, velocity, current, applied torque, external torque = the RTOB's
+/// target, eq. 33 disturbance = the DOB's target, gravity, friction) of every drive is
+/// published each millisecond on the iceoryx2 service `truth-service` (default
+/// vcan-sim/truth, layout rtobd::ipc::truth::TruthSample).
+///
+/// Try it with can-utils: `candump vcan0`, and move drive 1 through its state machine:
+/// `cansend vcan0 000#0101` (NMT start node 1), `cansend vcan0 601#2B40600006000000`
+/// (controlword = shutdown, SDO write 0x6040), `cansend vcan0 601#4041600000000000`
+/// (read the statusword, answer on 0x581). Or load the EDS in python-canopen.
+#[derive(Debug, clap::Parser)]
+#[command(name = "vcan-sim", version)]
+struct Cli {
+    /// SocketCAN interface (any canX works too) [default: vcan0, or the file's].
+    #[arg(long, value_name = "IF")]
+    interface: Option<String>,
+    /// TOML configuration file (keys above).
+    #[arg(long, value_name = "FILE")]
+    config: Option<std::path::PathBuf>,
+    /// Physics and timer tick, microseconds [default: 100, or the file's].
+    #[arg(long, value_name = "N")]
+    step_us: Option<u64>,
+    /// Stop after S seconds (default: run until SIGINT/SIGTERM).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Print each drive's ground truth ten times a second.
+    #[arg(long)]
+    print: bool,
+    /// Print the EDS (CiA 306) of the simulated CiA 402 drive and exit (shipped as
+    /// vcan-sim/rtobd-sim-cia402.eds).
+    #[arg(long)]
+    eds: bool,
+}
 
 /// SYNC period under `clock = "sync-locked"` while the master has configured none.
 const DEFAULT_SYNC_PERIOD_US: u64 = 1000;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(String::as_str)
-}
-
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return Ok(());
-    }
-    if args.iter().any(|a| a == "--eds") {
+    let cli = <Cli as clap::Parser>::parse();
+    if cli.eds {
         print!("{}", rtobd::sim::drive::cia402::eds::eds());
         return Ok(());
     }
-    let known_values = ["--interface", "--config", "--step-us", "--duration"];
-    let mut i = 0;
-    while i < args.len() {
-        match args[i].as_str() {
-            a if known_values.contains(&a) => {
-                anyhow::ensure!(i + 1 < args.len(), "{a} needs a value");
-                i += 2;
-            }
-            "--print" | "--eds" => i += 1,
-            a => anyhow::bail!("unknown option `{a}`; see --help"),
-        }
-    }
-    let mut cfg = match flag(&args, "--config") {
+    let mut cfg = match &cli.config {
         Some(path) => SimConfig::from_toml(
-            &std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{path}: {e}"))?,
+            &std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
         )?,
         None => SimConfig::default(),
     };
-    if let Some(ifname) = flag(&args, "--interface") {
-        cfg.interface = ifname.to_string();
+    if let Some(ifname) = cli.interface {
+        cfg.interface = ifname;
     }
-    if let Some(s) = flag(&args, "--step-us") {
-        cfg.step_us = s.parse().map_err(|_| {
-            anyhow::anyhow!("--step-us: `{s}` is not a whole number of microseconds")
-        })?;
+    if let Some(step) = cli.step_us {
+        cfg.step_us = step;
     }
-    let duration_ns = match flag(&args, "--duration") {
-        Some(s) => Some(
-            (s.parse::<f64>()
-                .map_err(|_| anyhow::anyhow!("--duration: `{s}` is not a number of seconds"))?
-                * 1e9) as u64,
-        ),
+    let duration_ns = match cli.duration {
+        Some(s) if s.is_finite() && s > 0.0 => Some((s * 1e9) as u64),
+        Some(s) => anyhow::bail!("--duration: `{s}` is not a positive number of seconds"),
         None => None,
     };
-    let print = args.iter().any(|a| a == "--print");
+    let print = cli.print;
     let mut drives = cfg.build()?;
     let node_ids: Vec<u8> = cfg.drive.iter().map(|d| d.node_id).collect();
     let mut bus = SocketCanBus::open(&SocketCanConfig {
@@ -129,10 +103,9 @@ fn main() -> anyhow::Result<()> {
         receive_ids: Vec::new(),
         kernel_timestamps: true,
     })?;
-    // SAFETY: the handler only stores to an atomic.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // SAFETY: the action only stores to an atomic, which is async-signal-safe.
+        unsafe { signal_hook::low_level::register(sig, || STOP.store(true, Ordering::SeqCst)) }?;
     }
     let origin = monotonic_now_ns();
     let mut clock = SimClock::new(cfg.clock_mode(), origin / 1000);
@@ -162,7 +135,14 @@ fn main() -> anyhow::Result<()> {
     };
     let mut last_truth = 0u64;
     let mut q = FrameQueue::default();
-    // Ready (tests wait for this line): socket open, truth service up.
+    // Real-time scheduling (and memory locking, which can take a while) before saying
+    // ready: from the ready line on, the drives answer at once.
+    let mut sched_refusals = Vec::new();
+    if let Some(priority) = cfg.realtime_priority {
+        let report = rtobd::rt::sched::make_current_thread_realtime(priority, &cfg.cpu_affinity);
+        sched_refusals = report.refusals;
+    }
+    // Ready (tests wait for this line): socket open, truth service up, scheduling set.
     eprintln!(
         "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
         drives.len(),
@@ -175,12 +155,8 @@ fn main() -> anyhow::Result<()> {
         cfg.step_us,
         cfg.clock
     );
-
-    if let Some(priority) = cfg.realtime_priority {
-        let report = rtobd::rt::sched::make_current_thread_realtime(priority, &cfg.cpu_affinity);
-        for r in &report.refusals {
-            eprintln!("vcan-sim: warning: {r}");
-        }
+    for r in &sched_refusals {
+        eprintln!("vcan-sim: warning: {r}");
     }
     let mut last_print = 0u64;
     let mut send_errors = 0u64;

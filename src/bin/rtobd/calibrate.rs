@@ -11,7 +11,7 @@
 use anyhow::{bail, Context};
 use crossbeam_channel::bounded;
 use indicatif::{ProgressBar, ProgressStyle};
-use rtobd::bus::{CanBus, SimBus, SimBusMode, SocketCanBus};
+use rtobd::bus::{CanBus, SimBusMode};
 use rtobd::calib::file::{
     commit, csv_text, write_atomic, CalibrationFile, FrictionSection, GravitySection,
     InertiaSection, VerifySection, DOB_UNITS,
@@ -22,12 +22,12 @@ use rtobd::calib::{
     InertiaResult, VerifyPlan, VerifyResult,
 };
 use rtobd::config::{AxisSettings, BusKind, Config};
-use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
+use rtobd::daemon::lifecycle::{bring_up, take_down, with_configured_bus, OnBus};
+use rtobd::daemon::setup::{cycle_parts, CycleParts};
 use rtobd::ident::FrictionFitOptions;
 use rtobd::model::{FrictionParams, GravityModel};
 use rtobd::observer::RtobModel;
 use rtobd::plot::{write_png_against, Panel, Series};
-use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
 use rtobd::rt::sched::make_current_thread_realtime;
 use rtobd::rt::{Command, Event};
 use rtobd::sim::Environment;
@@ -39,16 +39,67 @@ use std::time::Duration;
 
 use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot};
 
+/// Set by SIGINT / SIGTERM: the procedures stop the axis at the next cycle.
 static ABORT: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_sigint(_: libc::c_int) {
-    ABORT.store(true, Ordering::SeqCst);
+/// Ctrl-C and SIGTERM abort the run (a damped stop, then the drives are disabled).
+fn abort_on_signals() -> anyhow::Result<()> {
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // SAFETY: the action only stores to an atomic, which is async-signal-safe.
+        unsafe { signal_hook::low_level::register(sig, || ABORT.store(true, Ordering::SeqCst)) }?;
+    }
+    Ok(())
 }
 
-const USAGE: &str = "usage: rtobd calibrate <friction|gravity|inertia|all> --axis NAME \
-                     [--config FILE] [--yes] [--out DIR] [--plot] [--speeds W1,W2,..] \
-                     [--settle-s S] [--measure-s S] [--sweep-speed-rad-s W] \
-                     [--stribeck-velocity-rad-s W]";
+/// `rtobd calibrate` arguments.
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// What to identify.
+    #[arg(value_enum)]
+    what: What,
+    /// The axis (its `name` in the configuration).
+    #[arg(long, value_name = "NAME")]
+    axis: String,
+    /// Start without asking.
+    #[arg(long)]
+    yes: bool,
+    /// Output directory of NAME.toml and the raw samples.
+    #[arg(long, value_name = "DIR", default_value = "calibration")]
+    out: PathBuf,
+    /// Also write PNG plots of the raw samples.
+    #[arg(long)]
+    plot: bool,
+    /// Friction run speeds, motor rad/s, comma separated (at least two).
+    #[arg(long, value_name = "W1,W2,..", value_delimiter = ',', num_args = 2.., value_parser = positive)]
+    speeds: Option<Vec<f64>>,
+    /// Friction runs: settling time before measuring at each speed, s.
+    #[arg(long, value_name = "S", value_parser = positive)]
+    settle_s: Option<f64>,
+    /// Friction runs: measuring time at each speed, s.
+    #[arg(long, value_name = "S", value_parser = positive)]
+    measure_s: Option<f64>,
+    /// Gravity sweep speed, motor rad/s.
+    #[arg(long, value_name = "W", value_parser = positive)]
+    sweep_speed_rad_s: Option<f64>,
+    /// Fit a Stribeck rise at this velocity, motor rad/s (slow speeds are added).
+    #[arg(long, value_name = "W", value_parser = positive)]
+    stribeck_velocity_rad_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum What {
+    Friction,
+    Gravity,
+    Inertia,
+    All,
+}
+
+fn positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive number")),
+    }
+}
 
 /// What to run and how, from the command line.
 struct Options {
@@ -64,79 +115,26 @@ struct Options {
     stribeck_velocity_rad_s: Option<f64>,
 }
 
-fn parse(args: &[String]) -> anyhow::Result<(Options, Option<PathBuf>)> {
-    let Some(what) = args.first().map(String::as_str) else {
-        bail!("{USAGE}");
-    };
-    let what = match what {
-        "friction" => (true, false, false),
-        "gravity" => (false, true, false),
-        "inertia" => (false, false, true),
-        "all" => (true, true, true),
-        other => bail!("unknown calibration `{other}`\n{USAGE}"),
-    };
-    let rest = &args[1..];
-    crate::check_flags(
-        rest,
-        &[
-            "--axis",
-            "--config",
-            "--out",
-            "--speeds",
-            "--settle-s",
-            "--measure-s",
-            "--sweep-speed-rad-s",
-            "--stribeck-velocity-rad-s",
-        ],
-        &["--yes", "--plot"],
-    )?;
-    let value = |name: &str| -> Option<&String> {
-        rest.iter()
-            .position(|a| a == name)
-            .and_then(|i| rest.get(i + 1))
-    };
-    let positive = |name: &str| -> anyhow::Result<Option<f64>> {
-        match value(name) {
-            None => Ok(None),
-            Some(v) => match v.parse::<f64>() {
-                Ok(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
-                _ => bail!("{name}: `{v}` is not a positive number"),
+impl From<CalibrateArgs> for Options {
+    fn from(a: CalibrateArgs) -> Self {
+        Self {
+            what: match a.what {
+                What::Friction => (true, false, false),
+                What::Gravity => (false, true, false),
+                What::Inertia => (false, false, true),
+                What::All => (true, true, true),
             },
+            axis: a.axis,
+            out: a.out,
+            yes: a.yes,
+            plot: a.plot,
+            speeds_rad_s: a.speeds,
+            settle_s: a.settle_s,
+            measure_s: a.measure_s,
+            sweep_speed_rad_s: a.sweep_speed_rad_s,
+            stribeck_velocity_rad_s: a.stribeck_velocity_rad_s,
         }
-    };
-    let speeds_rad_s = match value("--speeds") {
-        None => None,
-        Some(list) => {
-            let v: Vec<f64> = list
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .ok()
-                .filter(|v: &Vec<f64>| v.len() >= 2 && v.iter().all(|x| x.is_finite() && *x > 0.0))
-                .with_context(|| {
-                    format!(
-                        "--speeds: `{list}` must be at least two positive speeds in motor \
-                         rad/s separated by commas, e.g. 20,40,70,100"
-                    )
-                })?;
-            Some(v)
-        }
-    };
-    let options = Options {
-        what,
-        axis: value("--axis")
-            .with_context(|| format!("--axis NAME is required\n{USAGE}"))?
-            .clone(),
-        out: PathBuf::from(value("--out").map_or("calibration", |s| s.as_str())),
-        yes: rest.iter().any(|a| a == "--yes"),
-        plot: rest.iter().any(|a| a == "--plot"),
-        speeds_rad_s,
-        settle_s: positive("--settle-s")?,
-        measure_s: positive("--measure-s")?,
-        sweep_speed_rad_s: positive("--sweep-speed-rad-s")?,
-        stribeck_velocity_rad_s: positive("--stribeck-velocity-rad-s")?,
-    };
-    Ok((options, value("--config").map(PathBuf::from)))
+    }
 }
 
 /// The plans of one run, from the axis's limits and the flags.
@@ -184,8 +182,8 @@ fn plans(ax: &AxisSettings, o: &Options) -> Plans {
     }
 }
 
-pub fn run(args: &[String]) -> anyhow::Result<()> {
-    let (opts, config) = parse(args)?;
+pub fn run(args: CalibrateArgs, config: Option<PathBuf>) -> anyhow::Result<()> {
+    let opts = Options::from(args);
     let (mut cfg, cfg_path) = Config::lookup(config.as_deref())?;
     for w in &cfg.warnings {
         eprintln!("config: {w}");
@@ -245,11 +243,7 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
     if !opts.yes && !confirm()? {
         bail!("not confirmed; nothing moved");
     }
-    // SAFETY: the handler only stores to an atomic.
-    unsafe {
-        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_sigint as *const () as libc::sighandler_t);
-    }
+    abort_on_signals()?;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
     let parts = cycle_parts(&cfg)?;
@@ -257,17 +251,16 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
         BusKind::Sim => "built-in simulation (lockstep, [axis.sim], free motion)".to_string(),
         BusKind::Socketcan => format!("SocketCAN {}", cfg.bus.interface),
     };
-    let outcome = match cfg.bus.kind {
-        BusKind::Sim => {
-            let bus = SimBus::new(SimBusMode::Lockstep, sim_drives(&cfg)?);
-            on_bus(bus, &cfg, parts, index, &opts, &plans, &method)?
-        }
-        BusKind::Socketcan => {
-            let sc = cfg.socketcan_config().expect("socketcan bus");
-            let bus = SocketCanBus::open(&sc)?;
-            on_bus(bus, &cfg, parts, index, &opts, &plans, &method)?
-        }
+    // The simulated bus runs in lockstep: as fast as it computes.
+    let job = CalibJob {
+        cfg: &cfg,
+        parts,
+        index,
+        opts: &opts,
+        plans: &plans,
+        method: &method,
     };
+    let outcome = with_configured_bus(&cfg, SimBusMode::Lockstep, job)?;
     let path = opts.out.join(format!("{}.toml", ax.name));
     let file = outcome.as_ref().map(|(f, _)| f.clone()).map_err(|e| *e);
     let written = commit(&path, &file)?;
@@ -295,6 +288,31 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
     }
 }
 
+/// Axis `index`'s calibration on the configured bus.
+struct CalibJob<'a> {
+    cfg: &'a Config,
+    parts: CycleParts,
+    index: usize,
+    opts: &'a Options,
+    plans: &'a Plans,
+    method: &'a str,
+}
+
+impl OnBus for CalibJob<'_> {
+    type Output = Outcome;
+    fn run<B: CanBus + Send + 'static>(self, bus: B) -> anyhow::Result<Outcome> {
+        on_bus(
+            bus,
+            self.cfg,
+            self.parts,
+            self.index,
+            self.opts,
+            self.plans,
+            self.method,
+        )
+    }
+}
+
 /// Bring the drives up, run the procedures on axis `index`, stop and take the drives down.
 fn on_bus<B: CanBus>(
     mut bus: B,
@@ -305,10 +323,7 @@ fn on_bus<B: CanBus>(
     plans: &Plans,
     method: &str,
 ) -> anyhow::Result<Outcome> {
-    for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, cfg.bus.sdo_timeout_ns())
-            .map_err(|e| anyhow::anyhow!("drive bring-up failed (node {}): {e}", s.node.get()))?;
-    }
+    bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns())?;
     if cfg.bus.kind == BusKind::Socketcan {
         let report = make_current_thread_realtime(
             cfg.daemon.realtime_priority.clamp(1, 99) as u8,
@@ -353,9 +368,7 @@ fn on_bus<B: CanBus>(
         stats.wakeup_latency.percentile_ns(0.99) / 1000,
         stats.wakeup_latency.max_ns() / 1000
     );
-    for s in &parts.cia402_startup {
-        let _ = take_down_cia402(&mut axis.cycle_mut().bus, s);
-    }
+    take_down(&mut axis.cycle_mut().bus, &parts);
     // Dropping the cycle closes the telemetry channels, which ends the publisher.
     drop(axis);
     let _ = publisher.join();
@@ -788,19 +801,7 @@ fn report_plot(path: &Path, r: anyhow::Result<()>) {
     }
 }
 
-/// Today's UTC date, YYYY-MM-DD (civil-from-days, H. Hinnant).
+/// Today's UTC date, YYYY-MM-DD.
 fn today_utc() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let z = secs.div_euclid(86_400) + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}-{m:02}-{d:02}")
+    jiff::Timestamp::now().strftime("%Y-%m-%d").to_string()
 }

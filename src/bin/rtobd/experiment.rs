@@ -7,15 +7,12 @@ use rtobd::filter::{check_cutoff, CutoffVerdict};
 use rtobd::model::JointParams;
 use rtobd::plot::{write_png, Panel, Series};
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Start-up transient excluded from the statistics, s.
 const SETTLE_S: f64 = 0.5;
 
-pub fn run(args: &[String]) -> anyhow::Result<()> {
-    crate::check_flags(args, &["--out", "--duration"], &[])?;
-    let out: PathBuf = crate::flag(args, "--out", PathBuf::from("docs/experiments"))?;
-    let duration: f64 = crate::flag(args, "--duration", 4.0)?;
+pub fn run(out: &Path, duration: f64) -> anyhow::Result<()> {
     anyhow::ensure!(
         duration > SETTLE_S + 0.5,
         "--duration must exceed {} s",
@@ -56,7 +53,7 @@ pub fn run(args: &[String]) -> anyhow::Result<()> {
     let joint = JointParams::paper_default();
     let table = markdown_table(&rows, joint.rated_torque_motor_nm(), joint.gearbox.ratio);
     std::fs::write(out.join("table.md"), &table)?;
-    let plots = write_plots(&out, &traces, duration)?;
+    let plots = write_plots(out, &traces, duration)?;
     println!(
         "wrote {} and {} plots to {}",
         out.join("table.md").display(),

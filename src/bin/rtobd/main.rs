@@ -1,50 +1,95 @@
-//! `rtobd`: the real-time daemon (default command) and its tools: `check-config`,
-//! `experiment` (the paper's figures from lockstep simulation), `sim` (a bus-less demo).
+//! `rtobd`: the real-time daemon (no command) and its tools. Argument parsing only; the
+//! work is the library's (`rtobd::daemon`, `rtobd::calib`, `rtobd::experiment`).
 
 mod calibrate;
-mod control_server;
-mod daemon;
 mod experiment;
-mod notify;
 mod sim;
 
-const USAGE: &str = "\
-usage: rtobd [--config FILE] [--duration S] [--print]
-       rtobd check-config FILE
-       rtobd <command> [options]
+use clap::{CommandFactory, Parser, Subcommand};
+use std::path::PathBuf;
 
-The daemon (no command): loads the configuration (FILE, or the first of
-./config/rtobd.toml, $HOME/.config/rtobd/rtobd.toml, /etc/rtobd/rtobd.toml), brings the
-drives up, runs the real-time loop until SIGINT/SIGTERM (or --duration S seconds) and
-stops safely: damping, then the drives disabled. --print writes a line of estimates
-twice a second. `config/sim.toml` runs built-in simulated drives (no hardware).
-Control it with rtobctl.
+/// Sensorless joint-torque estimation and bilateral control of teleoperated surgical
+/// robot joints, over CAN.
+///
+/// Without a command: the daemon. It loads the configuration (--config FILE, or the first
+/// of ./config/rtobd.toml, $HOME/.config/rtobd/rtobd.toml, /etc/rtobd/rtobd.toml), brings
+/// the drives up, runs the real-time loop until SIGINT/SIGTERM (or --duration) and stops
+/// safely: damping, then the drives disabled. `config/sim.toml` runs built-in simulated
+/// drives (no hardware). Control it with rtobctl.
+#[derive(Debug, Parser)]
+#[command(name = "rtobd", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    /// Configuration file (the daemon's, and calibrate's).
+    #[arg(long, value_name = "FILE", global = true)]
+    config: Option<PathBuf>,
+    /// Stop (safely) after this many seconds.
+    #[arg(long, value_name = "S", value_parser = positive_seconds, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Write a line of estimates twice a second.
+    #[arg(long)]
+    print: bool,
+}
 
-commands:
-  check-config FILE
-      Validate FILE and print the derived numbers (loop period, cut-offs in Hz and
-      rad/s, g*T, bus load) and warnings; exit 1 with one message naming the field if
-      it is invalid.
-  experiment [--out DIR] [--duration S]
-      Reproduce the source paper's Figs. 3-8 in lockstep simulation: PNG plots and a
-      Markdown error table (estimates against simulated truth) in DIR (default
-      docs/experiments), and every run as CSV in DIR/data (1 kHz rows, units in
-      the column names). --duration: seconds of simulated time per case (default 4).
-  sim [--duration S] [--rate HZ] [--lockstep]
-      Run the built-in simulated master/slave pair under bilateral control, paced to
-      the wall clock (or as fast as possible with --lockstep), printing the estimates
-      ten times per simulated second. Defaults: 10 s at 1000 Hz.
-  calibrate <friction|gravity|inertia|all> --axis NAME [--config FILE] [--yes]
-            [--out DIR] [--plot]
-      Identify friction, gravity and/or inertia of one axis, verify them with the
-      RTOB in free motion, and write DIR/NAME.toml (default DIR: calibration) with the
-      raw samples as CSV (--plot: PNGs). Prints the plan and asks for `yes` unless
-      --yes; Ctrl-C stops the axis. For now it runs the built-in simulation of the
-      configured axis ([bus] kind = sim); hardware calibration through the running
-      daemon is not yet implemented.
-  help
-      This text.
-";
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Validate FILE and print the derived numbers (loop period, cut-offs in Hz and
+    /// rad/s, g*T, bus load) and warnings; exit 1 with one message naming the key if it
+    /// is invalid.
+    CheckConfig {
+        #[arg(value_name = "FILE")]
+        file: PathBuf,
+    },
+    /// Reproduce the source paper's Figs. 3-8 in lockstep simulation: PNG plots and a
+    /// Markdown error table (estimates against simulated truth) in DIR, every run as CSV
+    /// in DIR/data (units in the column names).
+    Experiment {
+        /// Output directory.
+        #[arg(long, value_name = "DIR", default_value = "docs/experiments")]
+        out: PathBuf,
+        /// Seconds of simulated time per case.
+        #[arg(long, value_name = "S", default_value_t = 4.0, value_parser = positive_seconds)]
+        duration: f64,
+    },
+    /// Run the built-in simulated master/slave pair under bilateral control, paced to the
+    /// wall clock (or as fast as possible with --lockstep), printing the estimates ten
+    /// times per simulated second.
+    Sim {
+        /// Seconds of simulated time.
+        #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = positive_seconds)]
+        duration: f64,
+        /// Loop rate, Hz (100..=20000).
+        #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+        rate: f64,
+        /// As fast as it computes, not paced to the wall clock.
+        #[arg(long)]
+        lockstep: bool,
+    },
+    /// Identify friction, gravity and/or inertia of one axis, verify them with the RTOB in
+    /// free motion, and write DIR/NAME.toml with the raw samples as CSV.
+    ///
+    /// Runs over the configured bus through the daemon's own real-time cycle (SocketCAN
+    /// hardware, or vcan + vcan-sim; `[bus] kind = "sim"`: the built-in simulation in
+    /// lockstep) and refuses while a daemon serves the configured control socket. Prints
+    /// the plan and asks for `yes` unless --yes; Ctrl-C stops the axis (damped stop, then
+    /// the drives are disabled).
+    Calibrate(calibrate::CalibrateArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions {
+        #[arg(value_name = "SHELL")]
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff) of rtobd.
+    Man,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
+}
 
 fn init_logging() {
     // journald adds its own timestamps and does not render colours.
@@ -67,82 +112,72 @@ fn init_logging() {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
-        None | Some("--config") | Some("--duration") | Some("--print") => {
-            check_flags(&args, &["--config", "--duration"], &["--print"])?;
+    let cli = Cli::parse();
+    match cli.command {
+        None => {
             init_logging();
-            let config = args
-                .iter()
-                .position(|a| a == "--config")
-                .and_then(|i| args.get(i + 1))
-                .map(std::path::PathBuf::from);
-            let duration_s = match args.iter().any(|a| a == "--duration") {
-                true => Some(flag::<f64>(&args, "--duration", 0.0)?).filter(|d| *d > 0.0),
-                false => None,
-            };
-            daemon::run(daemon::RunOptions {
-                config,
-                duration_s,
-                print: args.iter().any(|a| a == "--print"),
+            rtobd::daemon::run::run(rtobd::daemon::run::RunOptions {
+                config: cli.config,
+                duration_s: cli.duration,
+                print: cli.print,
             })
         }
-        Some("check-config") => {
-            let path = args
-                .get(1)
-                .ok_or_else(|| anyhow::anyhow!("check-config needs a FILE"))?;
-            match rtobd::config::Config::load(path) {
-                Ok(cfg) => {
-                    print!("{}", rtobd::config::report(&cfg));
-                    Ok(())
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    std::process::exit(1);
-                }
+        Some(Cmd::CheckConfig { file }) => match rtobd::config::Config::load(&file) {
+            Ok(cfg) => {
+                print!("{}", rtobd::config::report(&cfg));
+                Ok(())
             }
-        }
-        Some("calibrate") => calibrate::run(&args[1..]),
-        Some("experiment") => experiment::run(&args[1..]),
-        Some("sim") => sim::run(&args[1..]),
-        Some("help") | Some("--help") | Some("-h") => {
-            print!("{USAGE}");
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(1);
+            }
+        },
+        Some(Cmd::Calibrate(args)) => calibrate::run(args, cli.config),
+        Some(Cmd::Experiment { out, duration }) => experiment::run(&out, duration),
+        Some(Cmd::Sim {
+            duration,
+            rate,
+            lockstep,
+        }) => sim::run(duration, rate, lockstep),
+        Some(Cmd::Completions { shell }) => {
+            clap_complete::generate(shell, &mut Cli::command(), "rtobd", &mut std::io::stdout());
             Ok(())
         }
-        Some(other) => anyhow::bail!("unknown command `{other}`\n\n{USAGE}"),
-    }
-}
-
-/// Value of `--name VALUE` in `args`, parsed; `default` when absent.
-pub fn flag<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> anyhow::Result<T> {
-    match args.iter().position(|a| a == name) {
-        None => Ok(default),
-        Some(i) => {
-            let v = args
-                .get(i + 1)
-                .ok_or_else(|| anyhow::anyhow!("{name} needs a value"))?;
-            v.parse()
-                .map_err(|_| anyhow::anyhow!("{name}: `{v}` is not a valid value"))
+        Some(Cmd::Man) => {
+            clap_mangen::Man::new(Cli::command()).render(&mut std::io::stdout())?;
+            Ok(())
         }
     }
 }
 
-/// Reject flags this command does not know.
-pub fn check_flags(
-    args: &[String],
-    known_with_value: &[&str],
-    known_switches: &[&str],
-) -> anyhow::Result<()> {
-    let mut i = 0;
-    while i < args.len() {
-        let a = args[i].as_str();
-        if known_with_value.contains(&a) {
-            i += 2;
-        } else if known_switches.contains(&a) {
-            i += 1;
-        } else {
-            anyhow::bail!("unknown option `{a}`; see `rtobd help`");
-        }
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        Cli::command().debug_assert();
     }
-    Ok(())
+
+    #[test]
+    fn bad_values_are_refused_with_the_option_named() {
+        let e = Cli::try_parse_from(["rtobd", "--duration", "-1"]).unwrap_err();
+        assert!(e.to_string().contains("--duration"), "{e}");
+        let e = Cli::try_parse_from(["rtobd", "calibrate", "all"]).unwrap_err();
+        assert!(e.to_string().contains("--axis"), "{e}");
+        let e = Cli::try_parse_from(["rtobd", "calibrate", "all", "--axis", "m", "--speeds", "20"])
+            .unwrap_err();
+        assert!(e.to_string().contains("2 values required"), "{e}");
+        let c = Cli::try_parse_from([
+            "rtobd",
+            "calibrate",
+            "gravity",
+            "--axis",
+            "m",
+            "--sweep-speed-rad-s",
+            "24",
+        ])
+        .unwrap();
+        assert!(matches!(c.command, Some(Cmd::Calibrate(_))));
+    }
 }

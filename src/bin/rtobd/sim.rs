@@ -3,11 +3,7 @@
 use rtobd::experiment::{Case, DisturbanceKind, PairLoop};
 use std::time::{Duration, Instant};
 
-pub fn run(args: &[String]) -> anyhow::Result<()> {
-    crate::check_flags(args, &["--duration", "--rate"], &["--lockstep"])?;
-    let duration: f64 = crate::flag(args, "--duration", 10.0)?;
-    let rate: f64 = crate::flag(args, "--rate", 1000.0)?;
-    let lockstep = args.iter().any(|a| a == "--lockstep");
+pub fn run(duration: f64, rate: f64, lockstep: bool) -> anyhow::Result<()> {
     anyhow::ensure!(
         (100.0..=20000.0).contains(&rate),
         "--rate must be within 100..=20000 Hz, got {rate}"

@@ -2,10 +2,10 @@
 //! the reply. Only root, the daemon's own user, or members of `command-group` may command;
 //! the kernel names the peer (`SO_PEERCRED`).
 
+use super::telemetry::StatusSnapshot;
+use crate::daemon::control::{parse_request, Request};
+use crate::rt::{describe_faults, Command, CommandRefusal};
 use crossbeam_channel::{bounded, Receiver, Sender};
-use rtobd::daemon::control::{parse_request, Request};
-use rtobd::daemon::telemetry::StatusSnapshot;
-use rtobd::rt::{describe_faults, Command, CommandRefusal};
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::AsRawFd;
 use std::os::unix::fs::PermissionsExt;
@@ -253,7 +253,7 @@ fn handle(
             };
             match replies.recv_timeout(wait) {
                 Ok((_, Ok(()))) => "ok\n".into(),
-                Ok((_, Err(r))) => format!("refused: {}\n", crate::daemon::refusal_text(r)),
+                Ok((_, Err(r))) => format!("refused: {}\n", super::run::refusal_text(r)),
                 Err(_) => "error: no answer from the real-time loop within 2 s\n".into(),
             }
         }

@@ -1,32 +1,26 @@
-//! `rtobd [--config FILE]`: the real-time daemon.
+//! `rtobd [--config FILE]`: the real-time daemon's run.
 //!
 //! Lifecycle: configure (validate, open the bus, allocate) -> bring the drives up -> run
 //! the cycle on a SCHED_FIFO thread -> safe stop on SIGINT/SIGTERM, `rtobctl`, a fault
 //! or `--duration`. The main thread never touches the bus: it turns events into log
 //! lines, serves the control socket and watches for signals.
 
-use crate::control_server::{ControlServer, SharedStatus};
-use crate::notify::Notifier;
+use super::lifecycle::{bring_up, take_down, with_configured_bus, OnBus};
+use super::notify::Notifier;
+use super::server::{ControlServer, SharedStatus};
+use super::setup::{cycle_parts, CycleParts};
+use super::telemetry::{start_telemetry, StatusSnapshot};
+use crate::bus::CanBus;
+use crate::config::{BusKind, Config};
+use crate::drive::AxisStatus;
+use crate::rt::sched::make_current_thread_realtime;
+use crate::rt::{describe_faults, Command, CommandRefusal, Event};
 use crossbeam_channel::{bounded, Receiver};
-use rtobd::bus::{CanBus, SimBus, SocketCanBus};
-use rtobd::config::{BusKind, Config};
-use rtobd::daemon::setup::{cycle_parts, sim_drives, CycleParts};
-use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot};
-use rtobd::drive::AxisStatus;
-use rtobd::rt::bringup::{bring_up_cia402, take_down_cia402};
-use rtobd::rt::sched::make_current_thread_realtime;
-use rtobd::rt::{describe_faults, Command, CommandRefusal, Event};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tracing::{error, info, warn};
-
-static SIGNALLED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    SIGNALLED.store(true, Ordering::SeqCst);
-}
 
 /// Options of a daemon run.
 pub struct RunOptions {
@@ -48,16 +42,20 @@ pub fn run(opts: RunOptions) -> anyhow::Result<()> {
         }
     }
     let parts = cycle_parts(&cfg)?;
-    match cfg.bus.kind {
-        BusKind::Sim => {
-            let bus = SimBus::new(cfg.bus.sim_mode, sim_drives(&cfg)?);
-            run_on(bus, cfg, parts, opts)
-        }
-        BusKind::Socketcan => {
-            let sc = cfg.socketcan_config().expect("socketcan bus");
-            let bus = SocketCanBus::open(&sc)?;
-            run_on(bus, cfg, parts, opts)
-        }
+    let bus_cfg = cfg.clone();
+    with_configured_bus(&bus_cfg, cfg.bus.sim_mode, DaemonJob { cfg, parts, opts })
+}
+
+struct DaemonJob {
+    cfg: Config,
+    parts: CycleParts,
+    opts: RunOptions,
+}
+
+impl OnBus for DaemonJob {
+    type Output = ();
+    fn run<B: CanBus + Send + 'static>(self, bus: B) -> anyhow::Result<()> {
+        run_on(bus, self.cfg, self.parts, self.opts)
     }
 }
 
@@ -67,10 +65,8 @@ fn run_on<B: CanBus + Send + 'static>(
     parts: CycleParts,
     opts: RunOptions,
 ) -> anyhow::Result<()> {
-    // Bring the drives up before anything is powered: a refusal stops here, nothing moves.
+    bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns())?;
     for s in &parts.cia402_startup {
-        bring_up_cia402(&mut bus, s, cfg.bus.sdo_timeout_ns())
-            .map_err(|e| anyhow::anyhow!("drive bring-up failed: {e}"))?;
         info!(
             node = s.node.get(),
             "CiA 402 drive configured (CST, PDOs, heartbeats, watchdog)"
@@ -88,17 +84,16 @@ fn run_on<B: CanBus + Send + 'static>(
         cmd_tx.clone(),
         shared.clone(),
     )?;
-    // SAFETY: the handler only stores to an atomic.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    // SIGINT / SIGTERM set a flag the main loop polls (signal-hook: async-signal-safe).
+    let signalled = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&signalled))?;
     }
     let (ready_tx, ready_rx) = bounded::<Result<Vec<String>, String>>(1);
     let prio = cfg.daemon.realtime_priority.clamp(1, 99) as u8;
     let cpus = cfg.daemon.cpu_affinity.clone();
     let require_rt = cfg.daemon.require_realtime;
     let start_mode = parts.start_mode;
-    let startup = parts.cia402_startup.clone();
     let rt_cmd_tx = cmd_tx.clone();
     // Shared memory: ports are created (and checked) now, before anything is powered.
     let (telemetry, publisher) = start_telemetry(&cfg, status_tx)?;
@@ -131,9 +126,7 @@ fn run_on<B: CanBus + Send + 'static>(
             }
             cycle.safe_shutdown((parts.stop.stop_cycles + 1000).max(2000));
             let mut bus = cycle.bus;
-            for s in &startup {
-                let _ = take_down_cia402(&mut bus, s);
-            }
+            take_down(&mut bus, &parts);
             Some(())
         })?;
     match ready_rx.recv() {
@@ -162,13 +155,13 @@ fn run_on<B: CanBus + Send + 'static>(
     let can_interface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
     let mut last_status = None;
     loop {
-        let stop_now = SIGNALLED.load(Ordering::Relaxed)
+        let stop_now = signalled.load(Ordering::Relaxed)
             || opts
                 .duration_s
                 .is_some_and(|d| started.elapsed().as_secs_f64() >= d);
         if stop_now && !shutdown_sent {
             info!("stopping: safe stop, then drives disabled");
-            notifier.send("STOPPING=1");
+            notifier.stopping();
             shutdown_sent = cmd_tx.send(Command::Shutdown).is_ok();
         }
         drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
@@ -178,18 +171,18 @@ fn run_on<B: CanBus + Send + 'static>(
                 println!("{}", s.line(&names));
             }
             latest_cycle = s.cycle;
-            storm = s.fault_flags & rtobd::rt::fault::OVERRUN_STORM != 0;
+            storm = s.fault_flags & crate::rt::fault::OVERRUN_STORM != 0;
             shared.update(s);
             last_status = Some(s);
         }
         if !ready_sent && latest_cycle > 0 {
-            notifier.send("READY=1\nSTATUS=real-time loop running");
+            notifier.ready("real-time loop running");
             ready_sent = true;
         }
         if let Some(period) = keepalive {
             if ready_sent && last_keepalive.elapsed() >= period {
                 if latest_cycle > cycle_at_keepalive && !storm && !shutdown_sent {
-                    notifier.send("WATCHDOG=1");
+                    notifier.watchdog();
                 }
                 cycle_at_keepalive = latest_cycle;
                 last_keepalive = Instant::now();
@@ -291,7 +284,7 @@ fn drain_events(
             }
             Event::BusError { classes, cycle } => warn!(cycle, classes, "CAN error frame"),
             Event::BusOffRecoveryRequested { cycle } => match can_interface {
-                Some(iface) => match rtobd::bus::restart_interface(iface) {
+                Some(iface) => match crate::bus::restart_interface(iface) {
                     Ok(()) => warn!(cycle, iface, "CAN bus-off: controller restarted"),
                     Err(e) => error!(
                         cycle,
