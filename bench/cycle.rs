@@ -1,6 +1,6 @@
 //! One cycle's pure work per axis, on the daemon's own code: [`Controller::step`] (the
 //! per-axis step of every axis: velocity estimate, DOB, RTOB, the mode's law, current
-//! limit) for 2 axes in bilateral mode (one pair) and for 8, 16 and 32 axes in hold. No
+//! limit) for 2 axes in bilateral mode (one pair) and for 8 and 16 (the limit) axes in hold. No
 //! I/O. Run: `cargo bench --bench cycle`.
 //!
 //! Reports the distribution of per-axis time over batches (median, p90, p99, max), so a
@@ -43,7 +43,7 @@ fn controller(axes: usize) -> Controller {
 fn main() {
     const BATCH: usize = 1000;
     const BATCHES: usize = 1000;
-    for axes in [2usize, 8, 16, 32] {
+    for axes in [2usize, 8, rtobd::wire::MAX_AXES] {
         let mut c = controller(axes);
         let mut theta = vec![None; axes];
         let mut out = vec![AxisOutput::default(); axes];
