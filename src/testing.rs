@@ -299,3 +299,93 @@ impl<B: CanBus, T: Telemetry> Rig<B, T> {
         self.commands.send(c).expect("the rig's cycle is alive");
     }
 }
+
+/// The daemon (or any program of ours) as a child process, its stderr collected line by
+/// line: the harness of the process tests and the vcan suite. Killed when dropped.
+pub struct ChildProcess {
+    pub child: std::process::Child,
+    /// The control socket the daemon serves (for [`Self::ctl`]).
+    pub socket: String,
+    log: std::sync::mpsc::Receiver<String>,
+    lines: Vec<String>,
+}
+
+impl ChildProcess {
+    /// Start `cmd` (stderr piped, stdout discarded) whose control socket is `socket`.
+    pub fn spawn(mut cmd: std::process::Command, socket: String) -> Self {
+        use std::io::BufRead;
+        let mut child = cmd
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {cmd:?}: {e}"));
+        let (tx, log) = std::sync::mpsc::channel();
+        let stderr = child.stderr.take().expect("stderr is piped");
+        std::thread::spawn(move || {
+            std::io::BufReader::new(stderr)
+                .lines()
+                .map_while(Result::ok)
+                .for_each(|l| drop(tx.send(l)))
+        });
+        Self {
+            child,
+            socket,
+            log,
+            lines: Vec::new(),
+        }
+    }
+
+    /// Wait (bounded) for a log line containing `needle`; the line. Panics with the log
+    /// so far when it does not come.
+    pub fn wait_for(&mut self, needle: &str, timeout: std::time::Duration) -> String {
+        let end = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(l) = self.lines.iter().find(|l| l.contains(needle)) {
+                return l.clone();
+            }
+            let left = end.saturating_duration_since(std::time::Instant::now());
+            match self.log.recv_timeout(left) {
+                Ok(l) => self.lines.push(l),
+                Err(_) => panic!(
+                    "no `{needle}` in the log within {timeout:?}:\n{}",
+                    self.lines.join("\n")
+                ),
+            }
+        }
+    }
+
+    /// The whole log so far.
+    pub fn drain(&mut self) -> String {
+        while let Ok(l) = self.log.try_recv() {
+            self.lines.push(l);
+        }
+        self.lines.join("\n")
+    }
+
+    /// `rtobctl --socket SOCKET <request>` with the binary `rtobctl`: success and the
+    /// text it printed (stdout, then stderr).
+    pub fn ctl(&self, rtobctl: &std::path::Path, request: &str) -> (bool, String) {
+        let out = std::process::Command::new(rtobctl)
+            .arg("--socket")
+            .arg(&self.socket)
+            .args(request.split_whitespace())
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run {}: {e}", rtobctl.display()));
+        let text = String::from_utf8_lossy(&out.stdout).to_string()
+            + &String::from_utf8_lossy(&out.stderr);
+        (out.status.success(), text)
+    }
+
+    /// Send a signal (SIGTERM, SIGKILL, ...).
+    pub fn signal(&self, sig: libc::c_int) {
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(self.child.id() as i32, sig) };
+    }
+}
+
+impl Drop for ChildProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -2,16 +2,15 @@
 //! holds the loop rate, takes mode changes and an e-stop from rtobctl, clears the fault,
 //! and stops safely on SIGTERM. Rates are averages over seconds, never single cycles.
 
+use rtobd::testing::ChildProcess;
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// The daemon as a process, with this test's socket and services.
 struct Daemon {
-    child: Child,
+    p: ChildProcess,
     socket: String,
-    log: mpsc::Receiver<String>,
-    lines: Vec<String>,
 }
 
 /// config/sim.toml with this test's socket and its own shared-memory service names.
@@ -49,67 +48,26 @@ impl Daemon {
         } else {
             Command::new(env!("CARGO_BIN_EXE_rtobd"))
         };
-        let mut child = cmd
-            .arg("--config")
+        cmd.arg("--config")
             .arg(&cfg)
             .env("RTOBD_LOG", "info")
-            .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start rtobd");
-        let (tx, rx) = mpsc::channel();
-        let stderr = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            BufReader::new(stderr)
-                .lines()
-                .map_while(Result::ok)
-                .for_each(|l| drop(tx.send(l)))
-        });
-        let mut d = Daemon {
-            child,
-            socket,
-            log: rx,
-            lines: Vec::new(),
-        };
-        d.wait_for("running;", Duration::from_secs(20));
-        d
+            .envs(env.iter().map(|(k, v)| (*k, v.as_str())));
+        let mut p = ChildProcess::spawn(cmd, socket.clone());
+        p.wait_for("running;", Duration::from_secs(20));
+        Daemon { p, socket }
     }
 
     fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(l) = self.lines.iter().find(|l| l.contains(needle)) {
-                return l.clone();
-            }
-            let left = end.saturating_duration_since(Instant::now());
-            match self.log.recv_timeout(left) {
-                Ok(l) => self.lines.push(l),
-                Err(_) => panic!(
-                    "no `{needle}` in the daemon's log within {timeout:?}:\n{}",
-                    self.lines.join("\n")
-                ),
-            }
-        }
+        self.p.wait_for(needle, timeout)
     }
 
     fn drain(&mut self) -> String {
-        while let Ok(l) = self.log.try_recv() {
-            self.lines.push(l);
-        }
-        self.lines.join("\n")
+        self.p.drain()
     }
 
     fn ctl(&self, request: &str) -> (bool, String) {
-        let out = Command::new(env!("CARGO_BIN_EXE_rtobctl"))
-            .arg("--socket")
-            .arg(&self.socket)
-            .args(request.split_whitespace())
-            .output()
-            .expect("run rtobctl");
-        let text = String::from_utf8_lossy(&out.stdout).to_string()
-            + &String::from_utf8_lossy(&out.stderr);
-        (out.status.success(), text)
+        self.p
+            .ctl(std::path::Path::new(env!("CARGO_BIN_EXE_rtobctl")), request)
     }
 
     fn field(&self, request: &str, key: &str) -> String {
@@ -120,13 +78,6 @@ impl Daemon {
             .unwrap_or_else(|| panic!("no `{key}` in {text}"))
             .trim()
             .to_string()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -212,9 +163,9 @@ fn daemon_runs_takes_commands_and_stops_safely() {
 
     // SIGTERM: safe stop, drives disabled, clean exit.
     // SAFETY: signalling our own child.
-    unsafe { libc::kill(d.child.id() as i32, libc::SIGTERM) };
+    unsafe { libc::kill(d.p.child.id() as i32, libc::SIGTERM) };
     d.wait_for("stopped: drives disabled", Duration::from_secs(5));
-    let status = d.child.wait().unwrap();
+    let status = d.p.child.wait().unwrap();
     assert!(status.success(), "exit status {status}");
     assert!(
         !std::path::Path::new(&d.socket).exists(),

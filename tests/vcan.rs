@@ -11,7 +11,7 @@ use rtobd::drive::cia402::NodeId;
 use rtobd::drive::{AxisStatus, DriveClock};
 use rtobd::model::{JointParams, ParameterVariation};
 use rtobd::rt::{AxisLimits, Command, Mode, NoTelemetry};
-use rtobd::testing::{Rig, RigBuilder};
+use rtobd::testing::{ChildProcess, Rig, RigBuilder};
 use std::io::BufRead;
 use std::process::{Child, Command as Process, Stdio};
 use std::time::Duration;
@@ -280,7 +280,6 @@ fn drive_watchdog_removes_torque_when_the_host_stops() {
 /// rtobd and vcan-sim as separate processes over vcan0.
 mod daemon_over_vcan {
     use super::*;
-    use std::sync::mpsc;
     use std::time::Instant;
 
     /// The shipped simulation config, but on vcan0 against vcan-sim, with VM-tolerant
@@ -330,81 +329,32 @@ mod daemon_over_vcan {
         (dir, path, socket)
     }
 
-    struct Rtobd {
-        child: Child,
-        socket: String,
-        log: mpsc::Receiver<String>,
-        lines: Vec<String>,
-    }
+    /// rtobd as a process on vcan0 (the binary of `RTOBD_BIN`, else this build's).
+    struct Rtobd(ChildProcess);
 
     impl Rtobd {
         fn start(tag: &str) -> Self {
             let (_, path, socket) = daemon_config(tag, "");
             let rtobd = std::env::var("RTOBD_BIN")
                 .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
-            let mut child = Process::new(rtobd)
-                .arg("--config")
-                .arg(&path)
-                .stderr(Stdio::piped())
-                .stdout(Stdio::null())
-                .spawn()
-                .unwrap();
-            let (tx, rx) = mpsc::channel();
-            let stderr = child.stderr.take().unwrap();
-            std::thread::spawn(move || {
-                std::io::BufReader::new(stderr)
-                    .lines()
-                    .map_while(Result::ok)
-                    .for_each(|l| drop(tx.send(l)))
-            });
-            let mut r = Rtobd {
-                child,
-                socket,
-                log: rx,
-                lines: Vec::new(),
-            };
+            let mut cmd = Process::new(rtobd);
+            cmd.arg("--config").arg(&path);
+            let mut r = Rtobd(ChildProcess::spawn(cmd, socket));
             r.wait_for("mode idle -> hold", Duration::from_secs(30));
             r
         }
 
         fn wait_for(&mut self, needle: &str, timeout: Duration) {
-            let end = Instant::now() + timeout;
-            while !self.lines.iter().any(|l| l.contains(needle)) {
-                match self
-                    .log
-                    .recv_timeout(end.saturating_duration_since(Instant::now()))
-                {
-                    Ok(l) => self.lines.push(l),
-                    Err(_) => panic!(
-                        "no `{needle}` from rtobd within {timeout:?}:\n{}",
-                        self.lines.join("\n")
-                    ),
-                }
-            }
+            self.0.wait_for(needle, timeout);
         }
 
+        /// rtobctl `request`, which must succeed; what it printed.
         fn ctl(&self, request: &str) -> String {
             let rtobctl = std::env::var("RTOBCTL_BIN")
                 .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobctl").to_string());
-            let out = Process::new(rtobctl)
-                .arg("--socket")
-                .arg(&self.socket)
-                .args(request.split_whitespace())
-                .output()
-                .unwrap();
-            assert!(
-                out.status.success(),
-                "rtobctl {request}: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-            String::from_utf8_lossy(&out.stdout).to_string()
-        }
-    }
-
-    impl Drop for Rtobd {
-        fn drop(&mut self) {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+            let (ok, text) = self.0.ctl(std::path::Path::new(&rtobctl), request);
+            assert!(ok, "rtobctl {request}: {text}");
+            text
         }
     }
 
@@ -424,9 +374,9 @@ mod daemon_over_vcan {
         d.ctl("mode idle");
         d.wait_for("mode hold -> idle", Duration::from_secs(5));
         // SAFETY: signalling our own child.
-        unsafe { libc::kill(d.child.id() as i32, libc::SIGTERM) };
+        unsafe { libc::kill(d.0.child.id() as i32, libc::SIGTERM) };
         d.wait_for("stopped: drives disabled", Duration::from_secs(20));
-        assert!(d.child.wait().unwrap().success());
+        assert!(d.0.child.wait().unwrap().success());
         assert_both_switched_off();
     }
 
@@ -467,12 +417,7 @@ mod daemon_over_vcan {
             e = est.receive_latest().or(e);
         }
         let status = d.ctl("status");
-        let log = {
-            while let Ok(l) = d.log.try_recv() {
-                d.lines.push(l);
-            }
-            d.lines.join("\n")
-        };
+        let log = { d.0.drain() };
         let t = t.unwrap_or_else(|| panic!("no truth sample within 10 s\n{status}\n{log}"));
         let e = e.unwrap_or_else(|| panic!("no estimate sample within 10 s\n{status}\n{log}"));
         assert_eq!(t.drive_count, 2);
@@ -499,8 +444,8 @@ mod daemon_over_vcan {
         let mut d = Rtobd::start("kill");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
         // SAFETY: signalling our own child.
-        unsafe { libc::kill(d.child.id() as i32, libc::SIGKILL) };
-        let _ = d.child.wait();
+        unsafe { libc::kill(d.0.child.id() as i32, libc::SIGKILL) };
+        let _ = d.0.child.wait();
         // The drives' SYNC/RPDO watchdog must remove torque on its own.
         let mut b = bus();
         for node in [1, 2] {

@@ -155,7 +155,7 @@ fn apply(
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_support::BASE;
+    use super::super::tests_support::BASE;
     use super::*;
     use crate::calib::file::{FrictionSection, GravitySection, InertiaSection, VerifySection};
 

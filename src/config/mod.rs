@@ -33,13 +33,13 @@ mod sim;
 #[cfg(test)]
 mod schema_probe;
 #[cfg(test)]
-mod test_axis;
+mod tests_axis;
 #[cfg(test)]
-mod test_sections;
+mod tests_sections;
 #[cfg(test)]
-mod test_shipped;
+mod tests_shipped;
 #[cfg(test)]
-mod test_support;
+mod tests_support;
 
 pub use axis::{AxisLimits, AxisSettings, MAX_AXES};
 pub use bus_load::cycle_frames;

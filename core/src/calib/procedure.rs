@@ -930,5 +930,5 @@ pub fn describe_plan(
 }
 
 #[cfg(test)]
-#[path = "test_procedure.rs"]
+#[path = "tests_procedure.rs"]
 mod tests;

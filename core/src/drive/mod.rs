@@ -28,4 +28,4 @@ pub use protocol::{
 };
 
 #[cfg(test)]
-mod robustness_tests;
+mod tests_robustness;

@@ -280,7 +280,7 @@ fn implausible_if_negative(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ident::testutil::{normal_equation_covariance, normal_equation_std, Rng};
+    use crate::ident::tests_support::{normal_equation_covariance, normal_equation_std, Rng};
     use crate::model::JointParams;
 
     const SPEEDS: [f64; 5] = [10.0, 25.0, 50.0, 100.0, 200.0];

@@ -210,7 +210,7 @@ pub(crate) fn uniform_sweep_span_rad(condition: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ident::testutil::{normal_equation_covariance, Rng};
+    use crate::ident::tests_support::{normal_equation_covariance, Rng};
     use crate::model::JointParams;
 
     /// n angles uniform over [start, start + span].

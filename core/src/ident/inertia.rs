@@ -184,7 +184,7 @@ fn check_inertia(j: f64, j_std: f64, missing: MissingExcitation) -> Result<(), I
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ident::testutil::Rng;
+    use crate::ident::tests_support::Rng;
     use crate::model::JointParams;
 
     fn j_paper() -> f64 {

@@ -171,7 +171,7 @@ fn condition_of(singular_values: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ident::testutil::{normal_equation_std, Rng};
+    use crate::ident::tests_support::{normal_equation_std, Rng};
 
     fn matrix(rows: &[[f64; 2]]) -> DMatrix<f64> {
         DMatrix::from_fn(rows.len(), 2, |i, j| rows[i][j])

@@ -13,7 +13,7 @@ mod gravity;
 mod inertia;
 mod lsq;
 #[cfg(test)]
-mod testutil;
+mod tests_support;
 
 pub use error::{FitParameter, IdentError, MissingExcitation};
 pub use friction::{

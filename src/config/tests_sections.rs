@@ -1,7 +1,7 @@
 //! Validation rules of `[daemon]`, `[bus]`, `[safety]`, `[ipc]`, `[[pair]]` and the bus
 //! load: each asserts the exact key path and a key fragment of the message.
 
-use super::test_support::{assert_error, config_of, error_of, BASE};
+use super::tests_support::{assert_error, config_of, error_of, BASE};
 use super::{BusKind, Config, GainsSource, StartMode, StopMode};
 use crate::control::BilateralGains;
 use crate::sim::SimBusMode;
@@ -96,7 +96,7 @@ fn daemon_rules() {
             "0.1 <= receive-deadline-fraction <= 0.9",
         ],
     );
-    let text = super::test_support::base_with(&[(
+    let text = super::tests_support::base_with(&[(
         RATE,
         "loop-rate-hz = 1000\nmode-at-start = \"bilateral\"",
     )]);

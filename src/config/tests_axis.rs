@@ -1,6 +1,6 @@
 //! Validation rules and conversions of `[[axis]]` and its sub-sections.
 
-use super::test_support::{assert_error, base_with, config_of, error_of, BASE};
+use super::tests_support::{assert_error, base_with, config_of, error_of, BASE};
 use super::Config;
 use crate::drive::mit::MitLimits;
 use crate::drive::{AnyDrive, DriveProtocol, ProtocolKind};
