@@ -389,3 +389,35 @@ impl Drop for ChildProcess {
         let _ = self.child.wait();
     }
 }
+
+/// The daemon's own telemetry sink for `axes` axes, publishing to the shared-memory
+/// services `PREFIX/estimate` and `PREFIX/status` (with their event services) from its
+/// publisher thread, as the daemon does; the thread ends when the sink is dropped.
+pub fn shm_telemetry(
+    prefix: &str,
+    axes: usize,
+) -> (
+    crate::daemon::telemetry::DaemonTelemetry,
+    std::thread::JoinHandle<()>,
+) {
+    use crate::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
+    let (est_tx, est_rx) = bounded(256);
+    let (st_tx, st_rx) = bounded(16);
+    // Status snapshots for the daemon's main thread: none here, so each is counted as
+    // dropped (without allocating), as when the main thread falls behind.
+    let (status_tx, _) = bounded(16);
+    let publisher = spawn_publisher(
+        (
+            format!("{prefix}/estimate"),
+            format!("{prefix}/estimate/event"),
+        ),
+        (format!("{prefix}/status"), format!("{prefix}/status/event")),
+        est_rx,
+        st_rx,
+    )
+    .expect("shared-memory services");
+    (
+        DaemonTelemetry::new(status_tx, est_tx, st_tx, axes, 0.0),
+        publisher,
+    )
+}

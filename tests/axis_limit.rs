@@ -2,11 +2,9 @@
 //! and a loop with exactly that many axes delivers every one of them to a shared-memory
 //! reader in another thread, through the daemon's own telemetry sink and publisher.
 
-use crossbeam_channel::bounded;
-use rtobd::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
 use rtobd::ipc::{EstimateSubscriber, ServiceNames};
 use rtobd::rt::{Command, Mode};
-use rtobd::testing::RigBuilder;
+use rtobd::testing::{shm_telemetry, RigBuilder};
 use rtobd::wire::MAX_AXES;
 use std::time::{Duration, Instant};
 
@@ -17,23 +15,13 @@ fn every_axis_up_to_the_limit_reaches_a_reader() {
         "the documented limit (config, sample layout v2)"
     );
     let p = format!("rtobd-axis-limit-{}", std::process::id());
-    let (est_tx, est_rx) = bounded(256);
-    let (st_tx, st_rx) = bounded(16);
-    let (status_tx, _status_rx) = bounded(16);
-    let publisher = spawn_publisher(
-        (format!("{p}/estimate"), format!("{p}/estimate/event")),
-        (format!("{p}/status"), format!("{p}/status/event")),
-        est_rx,
-        st_rx,
-    )
-    .expect("shared-memory services");
+    let (telemetry, publisher) = shm_telemetry(&p, MAX_AXES);
     let (data, event) = (format!("{p}/estimate"), format!("{p}/estimate/event"));
     let mut reader = EstimateSubscriber::new(ServiceNames {
         data: &data,
         event: &event,
     })
     .expect("reader");
-    let telemetry = DaemonTelemetry::new(status_tx, est_tx, st_tx, MAX_AXES, 0.0);
     let nodes: Vec<u8> = (1..=MAX_AXES as u8).collect();
     // Each joint starts at its own angle and holds it (gravity hold): the reader can
     // tell the axes apart.

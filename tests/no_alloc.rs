@@ -96,23 +96,10 @@ fn controller_cycles_do_not_allocate() {
 /// on the cycle's thread in 5000 cycles.
 #[test]
 fn full_cycle_over_sim_bus_does_not_allocate() {
-    use crossbeam_channel::bounded;
-    use rtobd::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
     use rtobd::rt::Command;
-    use rtobd::testing::RigBuilder;
+    use rtobd::testing::{shm_telemetry, RigBuilder};
 
-    let p = format!("rtobd-noalloc-{}", std::process::id());
-    let (est_tx, est_rx) = bounded(256);
-    let (st_tx, st_rx) = bounded(16);
-    let (status_tx, _status_rx) = bounded(16);
-    let publisher = spawn_publisher(
-        (format!("{p}/estimate"), format!("{p}/estimate/event")),
-        (format!("{p}/status"), format!("{p}/status/event")),
-        est_rx,
-        st_rx,
-    )
-    .expect("shared-memory services");
-    let telemetry = DaemonTelemetry::new(status_tx, est_tx, st_tx, 2, 70.5);
+    let (telemetry, publisher) = shm_telemetry(&format!("rtobd-noalloc-{}", std::process::id()), 2);
     let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(telemetry);
     let (cycle, ctx) = (&mut rig.cycle, &rig.commands);
     cycle.enable_drives();

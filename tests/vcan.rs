@@ -105,9 +105,11 @@ fn period_us() -> u64 {
 /// holding brake (the default): a joint does not fall while its drive is disabled.
 /// The simulator runs at SCHED_FIFO 90 on CPU 1 and the host's loop on CPU 0, as a
 /// drive has a processor of its own: in the emulated VM that took the cycles without
-/// feedback at 500 Hz from 10 % to 0.6 % (docs/vcan.md).
-const SIM_CLOCK: &str =
-    "clock = \"sync-locked\"\nstep-us = 1000\nrealtime-priority = 90\ncpu-affinity = [1]\n";
+/// feedback at 500 Hz from 10 % to 0.6 % (docs/vcan.md). Time free-runs only after 2 s
+/// without SYNC (default 0.5 s): a loaded VM can deschedule the host's loop for longer
+/// than half a second, and the drives must not read that as a dead master.
+const SIM_CLOCK: &str = "clock = \"sync-locked\"\nfree-run-after-ms = 2000\nstep-us = 1000\n\
+                         realtime-priority = 90\ncpu-affinity = [1]\n";
 
 /// Wait (bounded) until node `node` reports Fault on its own; its statusword then.
 /// How fast the drive-side watchdog fires is tested without a VM in `src/sim/drive`;

@@ -134,32 +134,15 @@ pub enum CutoffVerdict {
 pub const NEAR_NYQUIST_FRACTION: f64 = 0.25;
 
 /// Error for a cut-off that cannot be used at all.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CutoffCheckError {
     /// Zero, negative, NaN or infinite.
+    #[error("cut-off {cutoff_rad_s} rad/s is not a positive finite number; give a value > 0")]
     NotPositiveFinite { cutoff_rad_s: f64 },
     /// Sampling period zero, negative or not finite.
+    #[error("sampling period {period_s} s must be positive and finite")]
     BadPeriod { period_s: f64 },
 }
-
-impl std::fmt::Display for CutoffCheckError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::NotPositiveFinite { cutoff_rad_s } => write!(
-                f,
-                "cut-off {cutoff_rad_s} rad/s is not a positive finite number; give a value > 0"
-            ),
-            Self::BadPeriod { period_s } => {
-                write!(
-                    f,
-                    "sampling period {period_s} s must be positive and finite"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for CutoffCheckError {}
 
 /// Classify a cut-off against the sampling period, with the numbers for a message.
 pub fn check_cutoff(cutoff_rad_s: f64, period_s: f64) -> Result<CutoffVerdict, CutoffCheckError> {

@@ -34,6 +34,33 @@ pub struct AxisSpec {
     pub identify_accel_limit_rad_s2: f64,
 }
 
+impl AxisSpec {
+    /// An axis with no hold gravity, no hold damping and no friction feedforward: its
+    /// rest ([`AxisLaw::Hold`]) is zero torque (simulated calibration, test rigs).
+    pub fn without_hold(
+        observer: ObserverConfig,
+        nominal: NominalParams,
+        rtob_model: RtobModel,
+        current_limit_a: f64,
+    ) -> Self {
+        Self {
+            observer,
+            nominal,
+            rtob_model,
+            friction_feedforward: FrictionFeedforward {
+                enabled: false,
+                model: crate::model::FrictionParams::NONE,
+                sign_smoothing_rad_s: 0.05,
+            },
+            hold_gravity: None,
+            hold_damping_nm_s_per_rad: 0.0,
+            current_limit_a,
+            identify_kv_per_s: 200.0,
+            identify_accel_limit_rad_s2: 2000.0,
+        }
+    }
+}
+
 /// What the control law asks of one axis this cycle. Torques are motor side, N*m, in
 /// nominal units (the drive is asked for `K_tn*i_ref`).
 #[derive(Debug, Clone, Copy, PartialEq)]

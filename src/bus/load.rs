@@ -48,33 +48,24 @@ pub enum LoadVerdict {
 }
 
 /// A load that cannot be run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum BusLoadError {
     /// Bitrate or period not positive and finite.
+    #[error("bitrate and cycle period must be positive")]
     BadArguments,
     /// The cycle's traffic needs more than the bus carries.
+    #[error(
+        "bus load {:.0} %: {bits_per_cycle} worst-case bits per cycle but the bus carries \
+         {capacity_bits_per_cycle:.0}; lower the loop rate, raise the bitrate, or split the \
+         axes over more buses",
+        utilisation * 100.0
+    )]
     Exceeds {
         utilisation: f64,
         bits_per_cycle: u32,
         capacity_bits_per_cycle: f64,
     },
 }
-
-impl std::fmt::Display for BusLoadError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::BadArguments => f.write_str("bitrate and cycle period must be positive"),
-            Self::Exceeds { utilisation, bits_per_cycle, capacity_bits_per_cycle } => write!(
-                f,
-                "bus load {:.0} %: {bits_per_cycle} worst-case bits per cycle but the bus carries {capacity_bits_per_cycle:.0}; \
-                 lower the loop rate, raise the bitrate, or split the axes over more buses",
-                utilisation * 100.0
-            ),
-        }
-    }
-}
-
-impl std::error::Error for BusLoadError {}
 
 impl BusLoad {
     /// Load of `frames` (format and data length of each frame sent or received in one

@@ -38,47 +38,30 @@ pub enum BusEvent {
 }
 
 /// Why a send failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum BusSendError {
     /// The transmit queue is full; the frame was not sent. Retry next cycle.
+    #[error("CAN transmit queue full (retry next cycle)")]
     QueueFull,
     /// The controller is bus-off; nothing can be sent until it recovers.
+    #[error("CAN controller is bus-off")]
     BusOff,
     /// The interface is down or gone.
+    #[error("CAN interface is down")]
     InterfaceDown,
     /// Any other OS error (errno).
+    #[error("CAN send failed: errno {0}")]
     Os(i32),
 }
 
 /// Why a receive failed (a deadline that passes without a frame is not an error).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum BusReceiveError {
+    #[error("CAN interface is down")]
     InterfaceDown,
+    #[error("CAN receive failed: errno {0}")]
     Os(i32),
 }
-
-impl std::fmt::Display for BusSendError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::QueueFull => f.write_str("CAN transmit queue full (retry next cycle)"),
-            Self::BusOff => f.write_str("CAN controller is bus-off"),
-            Self::InterfaceDown => f.write_str("CAN interface is down"),
-            Self::Os(e) => write!(f, "CAN send failed: errno {e}"),
-        }
-    }
-}
-
-impl std::fmt::Display for BusReceiveError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::InterfaceDown => f.write_str("CAN interface is down"),
-            Self::Os(e) => write!(f, "CAN receive failed: errno {e}"),
-        }
-    }
-}
-
-impl std::error::Error for BusSendError {}
-impl std::error::Error for BusReceiveError {}
 
 /// A CAN bus as the cycle sees it. Real-time safe in every implementation: no
 /// allocation and no locks after construction; `receive` blocks at most until its deadline.

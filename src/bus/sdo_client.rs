@@ -8,53 +8,40 @@ use crate::drive::cia402::sdo::{
 use crate::drive::cia402::{NodeId, COB_SDO_TX};
 
 /// Why an SDO transfer failed; names the object so the message says what was being set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum SdoTransferError {
     /// No answer within the timeout.
-    Timeout {
-        node: u8,
-        object: ObjectAddr,
-    },
+    #[error(
+        "drive {node}: no SDO answer for object {:04X}h sub {} (is the drive powered, on this \
+         bus, with this node id?)",
+        object.index,
+        object.subindex
+    )]
+    Timeout { node: u8, object: ObjectAddr },
     /// The drive refused.
+    #[error(
+        "drive {node} refused object {:04X}h sub {}: abort {:08X}h, {code}",
+        object.index,
+        object.subindex,
+        code.0
+    )]
     Aborted {
         node: u8,
         object: ObjectAddr,
         code: SdoAbortCode,
     },
     /// An answer that does not fit the request.
-    BadResponse {
-        node: u8,
-        object: ObjectAddr,
-    },
+    #[error(
+        "drive {node}: malformed or mismatched SDO answer for object {:04X}h sub {}",
+        object.index,
+        object.subindex
+    )]
+    BadResponse { node: u8, object: ObjectAddr },
+    #[error("SDO request not sent: {0}")]
     Send(BusSendError),
+    #[error("SDO answer not received: {0}")]
     Receive(BusReceiveError),
 }
-
-impl std::fmt::Display for SdoTransferError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Timeout { node, object } => write!(
-                f,
-                "drive {node}: no SDO answer for object {:04X}h sub {} (is the drive powered, on this bus, with this node id?)",
-                object.index, object.subindex
-            ),
-            Self::Aborted { node, object, code } => write!(
-                f,
-                "drive {node} refused object {:04X}h sub {}: abort {:08X}h, {code}",
-                object.index, object.subindex, code.0
-            ),
-            Self::BadResponse { node, object } => write!(
-                f,
-                "drive {node}: malformed or mismatched SDO answer for object {:04X}h sub {}",
-                object.index, object.subindex
-            ),
-            Self::Send(e) => write!(f, "SDO request not sent: {e}"),
-            Self::Receive(e) => write!(f, "SDO answer not received: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for SdoTransferError {}
 
 /// One expedited transfer: send `request` to `node`, wait up to `timeout_ns` for its
 /// answer (other frames are skipped). Returns the uploaded data for a read.

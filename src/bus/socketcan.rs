@@ -85,28 +85,28 @@ pub struct SocketCanBus {
 }
 
 /// Why opening failed: which step, and the OS error.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "CAN interface `{interface}`: {step} failed: {source}{}",
+    open_hint(step, interface)
+)]
 pub struct SocketCanOpenError {
     pub step: &'static str,
     pub interface: String,
     pub source: std::io::Error,
 }
 
-impl std::fmt::Display for SocketCanOpenError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "CAN interface `{}`: {} failed: {}",
-            self.interface, self.step, self.source
-        )?;
-        if self.step == "open" {
-            write!(f, " (is the interface up? e.g. `ip link set {} up`; on a kernel without CAN support, AF_CAN is unavailable)", self.interface)?;
-        }
-        Ok(())
+/// What to try when the socket itself could not be opened.
+fn open_hint(step: &str, interface: &str) -> String {
+    if step == "open" {
+        format!(
+            " (is the interface up? e.g. `ip link set {interface} up`; on a kernel without CAN \
+             support, AF_CAN is unavailable)"
+        )
+    } else {
+        String::new()
     }
 }
-
-impl std::error::Error for SocketCanOpenError {}
 
 impl SocketCanBus {
     /// Open and configure the socket. Not real-time: call at configuration time.

@@ -61,16 +61,9 @@ impl CycleParts {
 }
 
 /// Why the parts could not be built (the config validated, but a drive refused it).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
 pub struct SetupError(pub String);
-
-impl std::fmt::Display for SetupError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for SetupError {}
 
 /// Build the cycle's parts.
 pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {

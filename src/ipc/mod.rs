@@ -42,7 +42,7 @@ pub use publisher::{
 };
 pub use subscriber::{EstimateSubscriber, ReceiveStats, SampleSubscriber, StatusSubscriber};
 
-use core::fmt::{self, Debug};
+use core::fmt::Debug;
 use iceoryx2::prelude::*;
 
 /// Most readers (subscribers and listeners) one topic accepts at once.
@@ -93,43 +93,22 @@ impl Topic for StatusSample {
 
 /// Why a publisher or subscriber could not be created. Only construction fails; the
 /// real-time calls count their failures instead (see [`PublishStats`]).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum IpcError {
     /// The service name is not a valid iceoryx2 service name.
+    #[error("invalid iceoryx2 service name {name:?}: {reason}")]
     InvalidServiceName { name: String, reason: String },
     /// The iceoryx2 node could not be created (permissions, /dev/shm or /tmp/iceoryx2).
+    #[error("cannot create iceoryx2 node: {reason}")]
     Node { reason: String },
     /// The service exists with incompatible settings or payload type, or could not be made.
+    #[error("cannot open or create iceoryx2 service {name:?}: {reason}")]
     Service { name: String, reason: String },
     /// A port (publisher, subscriber, notifier, listener) could not be created, e.g.
     /// because the service already has its maximum number of them.
+    #[error("cannot create a port on iceoryx2 service {name:?}: {reason}")]
     Port { name: String, reason: String },
 }
-
-impl fmt::Display for IpcError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            IpcError::InvalidServiceName { name, reason } => {
-                write!(f, "invalid iceoryx2 service name {name:?}: {reason}")
-            }
-            IpcError::Node { reason } => write!(f, "cannot create iceoryx2 node: {reason}"),
-            IpcError::Service { name, reason } => {
-                write!(
-                    f,
-                    "cannot open or create iceoryx2 service {name:?}: {reason}"
-                )
-            }
-            IpcError::Port { name, reason } => {
-                write!(
-                    f,
-                    "cannot create a port on iceoryx2 service {name:?}: {reason}"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for IpcError {}
 
 /// A node for one publisher or subscriber. Signal handling is disabled: the daemon and the
 /// tools own SIGINT/SIGTERM, iceoryx2 must not install handlers behind their back.

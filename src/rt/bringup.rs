@@ -5,24 +5,15 @@ use crate::drive::cia402::nmt::{encode_nmt, NmtCommand, NmtTarget};
 use crate::drive::cia402::startup::{cst_startup_plan, CstStartupConfig, StartupPlanBuildError};
 
 /// Why a drive could not be brought up.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum BringupError {
+    #[error("start-up plan: {0:?}")]
     Plan(StartupPlanBuildError),
+    #[error("{0}")]
     Sdo(SdoTransferError),
+    #[error("NMT command could not be sent")]
     NmtNotSent,
 }
-
-impl std::fmt::Display for BringupError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Plan(e) => write!(f, "start-up plan: {e:?}"),
-            Self::Sdo(e) => write!(f, "{e}"),
-            Self::NmtNotSent => f.write_str("NMT command could not be sent"),
-        }
-    }
-}
-
-impl std::error::Error for BringupError {}
 
 /// Configure a CiA 402 drive for cyclic synchronous torque and start it: NMT
 /// pre-operational, the SDO start-up plan (mode, PDO mapping, heartbeats, host-loss

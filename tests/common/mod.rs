@@ -5,7 +5,7 @@
 
 use rtobd::control::{CurrentCommand, FrictionFeedforward};
 use rtobd::filter::Discretization;
-use rtobd::model::{FrictionParams, JointParams, NominalParams};
+use rtobd::model::{JointParams, NominalParams};
 use rtobd::observer::{JointEstimate, ObserverConfig, RtobModel};
 use rtobd::sim::{Environment, Plant, PlantConfig, Truth};
 use rtobd::step::{AxisLaw, AxisLoop, AxisSpec};
@@ -46,21 +46,7 @@ impl Axis {
         let nominal = NominalParams::paper_default();
         let mut plant = Plant::new(plant);
         let truth = plant.advance(0.0, obs.period_s, &env, &nominal);
-        let spec = AxisSpec {
-            observer: obs,
-            nominal,
-            rtob_model: model,
-            friction_feedforward: FrictionFeedforward {
-                enabled: false,
-                model: FrictionParams::NONE,
-                sign_smoothing_rad_s: 0.05,
-            },
-            hold_gravity: None,
-            hold_damping_nm_s_per_rad: 0.0,
-            current_limit_a: 5.0,
-            identify_kv_per_s: 200.0,
-            identify_accel_limit_rad_s2: 2000.0,
-        };
+        let spec = AxisSpec::without_hold(obs, nominal, model, 5.0);
         Self {
             plant,
             axis: AxisLoop::new(&spec),

@@ -17,12 +17,16 @@ pub use procedure::{
 };
 
 use crate::ident::IdentError;
-use std::fmt;
 
 /// Why a calibration procedure stopped; each message says what to change.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CalibError {
     /// The axis is (or a plan would take it) outside the soft position range.
+    #[error(
+        "position {position_rad:.3} rad (motor) is outside the soft range [{min_rad:.3}, \
+         {max_rad:.3}] rad; narrow the plan (range, speeds or times) or move the axis towards \
+         the middle of its range first"
+    )]
     PositionLimit {
         /// Position reached or planned, motor side, rad.
         position_rad: f64,
@@ -30,8 +34,16 @@ pub enum CalibError {
         max_rad: f64,
     },
     /// The commanded torque exceeded the torque limit.
+    #[error(
+        "commanded torque {torque_nm:.4} N*m exceeds the limit {limit_nm:.4} N*m; use lower \
+         speeds or torque steps, or check for a blocked joint"
+    )]
     TorqueSaturated { torque_nm: f64, limit_nm: f64 },
     /// The axis did not move as commanded (stuck, blocked or torque too small).
+    #[error(
+        "{what}: reached {reached:.4} but needed {needed:.4}; the joint may be blocked or the \
+         command too small: check the joint moves freely, raise the torque or lengthen the run"
+    )]
     TooLittleMotion {
         /// Which run.
         what: &'static str,
@@ -41,77 +53,34 @@ pub enum CalibError {
         needed: f64,
     },
     /// The least-squares fit refused the data.
+    #[error("fit refused the data: {0}")]
     Fit(IdentError),
     /// The fit succeeded but explains the data poorly.
+    #[error(
+        "{what}: residual RMS {rms_nm:.3e} N*m exceeds {limit_nm:.3e} N*m; the model does not \
+         explain the data: check for contact with the environment, a loose coupling or noise, \
+         and repeat"
+    )]
     ResidualTooHigh {
         what: &'static str,
         rms_nm: f64,
         limit_nm: f64,
     },
     /// Stopped by the operator (Ctrl-C) or the axis stopped answering.
+    #[error(
+        "aborted (operator or axis stopped); the axis was left stopped, nothing was written; \
+         run the procedure again"
+    )]
     Aborted,
     /// The real-time cycle latched a fault (flags and axes as in the status wire format).
+    #[error(
+        "the real-time loop latched a fault: {} (flags {flags:#x}, axes mask {axis_mask:#x}); \
+         the drives were stopped and disabled, nothing was written; fix the cause and run the \
+         procedure again",
+        crate::safety::describe_faults(*flags)
+    )]
     AxisFault { flags: u32, axis_mask: u32 },
 }
-
-impl fmt::Display for CalibError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            Self::PositionLimit {
-                position_rad,
-                min_rad,
-                max_rad,
-            } => write!(
-                f,
-                "position {position_rad:.3} rad (motor) is outside the soft range \
-                 [{min_rad:.3}, {max_rad:.3}] rad; narrow the plan (range, speeds or times) \
-                 or move the axis towards the middle of its range first"
-            ),
-            Self::TorqueSaturated {
-                torque_nm,
-                limit_nm,
-            } => write!(
-                f,
-                "commanded torque {torque_nm:.4} N*m exceeds the limit {limit_nm:.4} N*m; use \
-                 lower speeds or torque steps, or check for a blocked joint"
-            ),
-            Self::TooLittleMotion {
-                what,
-                reached,
-                needed,
-            } => write!(
-                f,
-                "{what}: reached {reached:.4} but needed {needed:.4}; the joint may be blocked \
-                 or the command too small: check the joint moves freely, raise the torque or \
-                 lengthen the run"
-            ),
-            Self::Fit(e) => write!(f, "fit refused the data: {e}"),
-            Self::ResidualTooHigh {
-                what,
-                rms_nm,
-                limit_nm,
-            } => write!(
-                f,
-                "{what}: residual RMS {rms_nm:.3e} N*m exceeds {limit_nm:.3e} N*m; the model \
-                 does not explain the data: check for contact with the environment, a loose \
-                 coupling or noise, and repeat"
-            ),
-            Self::AxisFault { flags, axis_mask } => write!(
-                f,
-                "the real-time loop latched a fault: {} (flags {flags:#x}, axes mask \
-                 {axis_mask:#x}); the drives were stopped and disabled, nothing was written; \
-                 fix the cause and run the procedure again",
-                crate::safety::describe_faults(flags)
-            ),
-            Self::Aborted => f.write_str(
-                "aborted (operator or axis stopped); the axis was left stopped, nothing was \
-                 written; run the procedure again",
-            ),
-        }
-    }
-}
-
-impl std::error::Error for CalibError {}
 
 impl From<IdentError> for CalibError {
     fn from(e: IdentError) -> Self {

@@ -1,7 +1,6 @@
 //! Calibration procedures on one axis, cycle by cycle, with soft limits every cycle.
 
 use super::CalibError;
-use crate::control::FrictionFeedforward;
 use crate::ident::{
     fit_friction_gravity, fit_gravity, fit_inertia_from_ramp, FrictionFit, FrictionFitOptions,
     GravityFit, IdentError,
@@ -82,21 +81,7 @@ impl SimCalibAxis {
         rtob_model: RtobModel,
     ) -> Self {
         let ratio = plant.joint.gearbox.ratio;
-        let spec = AxisSpec {
-            observer,
-            nominal,
-            rtob_model,
-            friction_feedforward: FrictionFeedforward {
-                enabled: false,
-                model: FrictionParams::NONE,
-                sign_smoothing_rad_s: 0.05,
-            },
-            hold_gravity: None,
-            hold_damping_nm_s_per_rad: 0.0,
-            current_limit_a,
-            identify_kv_per_s: KV_PER_S,
-            identify_accel_limit_rad_s2: 2000.0,
-        };
+        let spec = AxisSpec::without_hold(observer, nominal, rtob_model, current_limit_a);
         Self {
             plant: Plant::new(plant),
             axis: AxisLoop::new(&spec),

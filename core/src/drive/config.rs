@@ -8,7 +8,6 @@ use super::protocol::{
     ProtocolKind, TorqueRange,
 };
 use super::{CanFrame, FrameDecodeError};
-use std::fmt;
 
 /// Scaling of one axis. Fields a protocol does not use are ignored.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,39 +36,28 @@ pub struct AxisConfig {
 }
 
 /// Why an [`AxisConfig`] is unusable.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum AxisConfigBuildError {
     /// Node / motor id outside 1..=127 (the value).
+    #[error("node / motor id {0} outside 1..=127")]
     NodeIdOutOfRange(u8),
     /// `increments_per_rad` not finite or not > 0.
+    #[error("increments per rad must be finite and > 0")]
     BadIncrementsPerRad,
     /// `rated_torque_mnm` is 0.
+    #[error("rated torque must be > 0 mN*m")]
     ZeroRatedTorque,
     /// `torque_limit_nm` not finite or not > 0, above the i16 per-mille range (CiA 402),
     /// or leaving an empty range within `[t_min, t_max]` (MIT).
+    #[error("torque limit must be finite, > 0 and representable in per mille")]
     BadTorqueLimit,
     /// MIT limits unusable.
+    #[error("{0}")]
     MitLimits(MitLimitsCheckError),
     /// MIT reply id above 0x7FF (the value).
+    #[error("MIT reply id {0:#x} exceeds 0x7ff")]
     ReplyIdOutOfRange(u16),
 }
-
-impl fmt::Display for AxisConfigBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NodeIdOutOfRange(n) => write!(f, "node / motor id {n} outside 1..=127"),
-            Self::BadIncrementsPerRad => f.write_str("increments per rad must be finite and > 0"),
-            Self::ZeroRatedTorque => f.write_str("rated torque must be > 0 mN*m"),
-            Self::BadTorqueLimit => {
-                f.write_str("torque limit must be finite, > 0 and representable in per mille")
-            }
-            Self::MitLimits(e) => write!(f, "{e}"),
-            Self::ReplyIdOutOfRange(id) => write!(f, "MIT reply id {id:#x} exceeds 0x7ff"),
-        }
-    }
-}
-
-impl std::error::Error for AxisConfigBuildError {}
 
 /// Any supported drive.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -9,29 +9,21 @@ pub const MAX_STANDARD_ID: u32 = 0x7FF;
 pub const MAX_DATA_LEN: u8 = 8;
 
 /// Why a [`CanFrame`] could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum FrameBuildError {
     /// The identifier does not fit in 11 bits (`> 0x7FF`).
+    #[error("CAN id {0:#x} exceeds the 11-bit maximum 0x7ff")]
     IdOutOfRange(u32),
     /// More than 8 data bytes were given (the count given).
+    #[error("CAN payload of {0} bytes exceeds 8 bytes")]
     LengthOutOfRange(usize),
 }
 
-impl fmt::Display for FrameBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::IdOutOfRange(id) => write!(f, "CAN id {id:#x} exceeds the 11-bit maximum 0x7ff"),
-            Self::LengthOutOfRange(n) => write!(f, "CAN payload of {n} bytes exceeds 8 bytes"),
-        }
-    }
-}
-
-impl std::error::Error for FrameBuildError {}
-
 /// Why a received frame could not be decoded. Shared by every decoder in [`crate::drive`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum FrameDecodeError {
     /// The payload length (or an SDO value's length) is not the one required.
+    #[error("wrong length: expected {expected} bytes, got {got}")]
     WrongLength {
         /// Required length, bytes.
         expected: u8,
@@ -39,8 +31,10 @@ pub enum FrameDecodeError {
         got: u8,
     },
     /// The identifier is not one this decoder handles.
+    #[error("unexpected CAN id {0:#x}")]
     UnknownId(u32),
     /// The frame is addressed to or comes from another node / motor.
+    #[error("frame is for node {got}, expected node {expected}")]
     WrongNode {
         /// Node / motor id the decoder is for.
         expected: u8,
@@ -48,36 +42,15 @@ pub enum FrameDecodeError {
         got: u8,
     },
     /// The command / specifier byte is not a defined or supported one.
+    #[error("unknown or unsupported command byte {0:#04x}")]
     UnknownCommand(u8),
     /// A field holds a value the specification does not define.
+    #[error("field value {0:#x} is not defined")]
     InvalidValue(u32),
     /// A segmented or block SDO transfer was started; only expedited transfers are supported.
+    #[error("segmented/block SDO transfer not supported (expedited only)")]
     SegmentedTransfer,
 }
-
-impl fmt::Display for FrameDecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::WrongLength { expected, got } => {
-                write!(f, "wrong length: expected {expected} bytes, got {got}")
-            }
-            Self::UnknownId(id) => write!(f, "unexpected CAN id {id:#x}"),
-            Self::WrongNode { expected, got } => {
-                write!(f, "frame is for node {got}, expected node {expected}")
-            }
-            Self::UnknownCommand(c) => write!(f, "unknown or unsupported command byte {c:#04x}"),
-            Self::InvalidValue(v) => write!(f, "field value {v:#x} is not defined"),
-            Self::SegmentedTransfer => {
-                write!(
-                    f,
-                    "segmented/block SDO transfer not supported (expedited only)"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for FrameDecodeError {}
 
 /// A classic CAN data frame with an 11-bit identifier.
 ///

@@ -5,7 +5,6 @@ use super::cia402::emcy::Emcy;
 use super::cia402::heartbeat::NmtState;
 use super::cia402::sdo::SdoResponse;
 use super::{CanFrame, FrameBuildError, FrameDecodeError};
-use std::fmt;
 
 /// Whose clock the drives' samples follow, and so how the host counts the time between
 /// two samples.
@@ -134,11 +133,13 @@ impl TorqueRange {
 }
 
 /// Why a cycle command could not be encoded.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CommandEncodeError {
     /// The torque command is NaN or infinite.
+    #[error("torque command is not finite")]
     NonFiniteTorque,
     /// The torque command is outside the axis's [`TorqueRange`].
+    #[error("torque command {torque_nm} N*m outside [{min_nm}, {max_nm}] N*m")]
     TorqueOutOfRange {
         /// Commanded torque, N*m.
         torque_nm: f64,
@@ -148,27 +149,9 @@ pub enum CommandEncodeError {
         max_nm: f64,
     },
     /// The frame could not be built (configuration error).
+    #[error("command frame: {0}")]
     Frame(FrameBuildError),
 }
-
-impl fmt::Display for CommandEncodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NonFiniteTorque => f.write_str("torque command is not finite"),
-            Self::TorqueOutOfRange {
-                torque_nm,
-                min_nm,
-                max_nm,
-            } => write!(
-                f,
-                "torque command {torque_nm} N*m outside [{min_nm}, {max_nm}] N*m"
-            ),
-            Self::Frame(e) => write!(f, "command frame: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for CommandEncodeError {}
 
 /// Largest number of frames one axis sends per cycle.
 pub const MAX_CYCLE_FRAMES: usize = 2;

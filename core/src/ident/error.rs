@@ -3,64 +3,57 @@
 use std::fmt;
 
 /// The kind of excitation a data set lacks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum MissingExcitation {
     /// Friction: all velocities have one sign.
-    VelocitySigns,
-    /// Friction: all velocities have the same magnitude.
-    DistinctSpeeds,
-    /// Stribeck friction: no sample slower than `2*w_s`.
-    StribeckLowSpeed,
-    /// Stribeck friction: no sample faster than `2*w_s`.
-    StribeckHighSpeed,
-    /// Inertia: accelerations zero, or inertia not above the torque noise.
-    Acceleration,
-    /// Inertia with bias: all accelerations equal.
-    DistinctAccelerations,
-    /// Inertia from a ramp: all time stamps equal.
-    TimeSpan,
-    /// Inertia from a ramp: velocity slope not above the velocity noise.
-    VelocityChange,
-}
-
-impl fmt::Display for MissingExcitation {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Self::VelocitySigns => {
-                "friction fit needs velocities of both signs (in one direction a torque offset \
+    #[error(
+        "friction fit needs velocities of both signs (in one direction a torque offset \
                  looks exactly like Coulomb friction); run the constant-velocity test in both \
                  directions"
-            }
-            Self::DistinctSpeeds => {
-                "all velocities have the same magnitude, so Coulomb and viscous friction cannot \
+    )]
+    VelocitySigns,
+    /// Friction: all velocities have the same magnitude.
+    #[error(
+        "all velocities have the same magnitude, so Coulomb and viscous friction cannot \
                  be separated; run the constant-velocity test at two or more speeds"
-            }
-            Self::StribeckLowSpeed => {
-                "Stribeck fit needs samples slower than 2*w_s, where the Stribeck term is \
+    )]
+    DistinctSpeeds,
+    /// Stribeck friction: no sample slower than `2*w_s`.
+    #[error(
+        "Stribeck fit needs samples slower than 2*w_s, where the Stribeck term is \
                  visible; add slow constant-velocity tests or choose a larger w_s"
-            }
-            Self::StribeckHighSpeed => {
-                "Stribeck fit needs samples faster than 2*w_s to pin down Coulomb friction; add \
+    )]
+    StribeckLowSpeed,
+    /// Stribeck friction: no sample faster than `2*w_s`.
+    #[error(
+        "Stribeck fit needs samples faster than 2*w_s to pin down Coulomb friction; add \
                  fast constant-velocity tests or choose a smaller w_s"
-            }
-            Self::Acceleration => {
-                "accelerations are zero or too small to show inertia above the torque noise; \
+    )]
+    StribeckHighSpeed,
+    /// Inertia: accelerations zero, or inertia not above the torque noise.
+    #[error(
+        "accelerations are zero or too small to show inertia above the torque noise; \
                  use an acceleration test with larger accelerations"
-            }
-            Self::DistinctAccelerations => {
-                "all accelerations are equal, so inertia and a torque bias cannot be separated; \
+    )]
+    Acceleration,
+    /// Inertia with bias: all accelerations equal.
+    #[error(
+        "all accelerations are equal, so inertia and a torque bias cannot be separated; \
                  use at least two different accelerations or fit without bias"
-            }
-            Self::TimeSpan => {
-                "all samples share one time stamp; record the constant-torque run over a time \
+    )]
+    DistinctAccelerations,
+    /// Inertia from a ramp: all time stamps equal.
+    #[error(
+        "all samples share one time stamp; record the constant-torque run over a time \
                  interval"
-            }
-            Self::VelocityChange => {
-                "velocity does not change measurably during the constant-torque run; apply more \
+    )]
+    TimeSpan,
+    /// Inertia from a ramp: velocity slope not above the velocity noise.
+    #[error(
+        "velocity does not change measurably during the constant-torque run; apply more \
                  torque or record for longer"
-            }
-        })
-    }
+    )]
+    VelocityChange,
 }
 
 /// A fitted parameter that came out physically impossible.
@@ -137,7 +130,7 @@ impl fmt::Display for IdentError {
                 "identification needs at least {needed} usable samples but got {got}; record \
                  more samples (the friction fit ignores zero-velocity samples)"
             ),
-            Self::NotExcited(missing) => missing.fmt(f),
+            Self::NotExcited(missing) => write!(f, "{missing}"),
             Self::IllConditioned { condition, limit } => write!(
                 f,
                 "the data barely excite some combination of parameters (condition number \

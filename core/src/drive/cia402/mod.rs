@@ -57,21 +57,12 @@ pub const COB_SDO_RX: u16 = 0x600;
 pub const COB_HEARTBEAT: u16 = 0x700;
 
 /// Why a [`NodeId`] could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum NodeIdBuildError {
     /// CANopen node ids are 1..=127 (the value given).
+    #[error("CANopen node id {0} outside 1..=127")]
     OutOfRange(u8),
 }
-
-impl fmt::Display for NodeIdBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::OutOfRange(n) => write!(f, "CANopen node id {n} outside 1..=127"),
-        }
-    }
-}
-
-impl std::error::Error for NodeIdBuildError {}
 
 /// A CANopen node id, 1..=127.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -3,7 +3,6 @@
 
 use super::{NodeId, COB_NMT, COB_SYNC};
 use crate::drive::{CanFrame, FrameDecodeError};
-use std::fmt;
 
 /// NMT command specifier.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -92,21 +91,12 @@ pub fn decode_nmt(frame: &CanFrame) -> Result<(NmtCommand, NmtTarget), FrameDeco
 pub const SYNC_COUNTER_MAX: u8 = 240;
 
 /// Why a SYNC frame could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum SyncBuildError {
     /// The counter must be 1..=240 (the value given).
+    #[error("SYNC counter {0} outside 1..=240")]
     CounterOutOfRange(u8),
 }
-
-impl fmt::Display for SyncBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::CounterOutOfRange(c) => write!(f, "SYNC counter {c} outside 1..=240"),
-        }
-    }
-}
-
-impl std::error::Error for SyncBuildError {}
 
 /// SYNC without counter: id 0x080, length 0.
 pub fn encode_sync() -> CanFrame {

@@ -1,8 +1,6 @@
 //! Object dictionary indices (CiA 301 communication area, CiA 402 drive profile) and
 //! the torque scaling of CiA 402 (per mille of rated torque).
 
-use std::fmt;
-
 /// 0x1006 communication cycle period, u32, microseconds (sub 0).
 pub const COMM_CYCLE_PERIOD: u16 = 0x1006;
 /// 0x1016 consumer heartbeat time, array of u32 (sub 1..): `node << 16 | time_ms`.
@@ -46,27 +44,18 @@ pub const TORQUE_ACTUAL: u16 = 0x6077;
 pub const MODE_CST: i8 = 10;
 
 /// Why a torque could not be converted to per mille of rated torque.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum TorqueScaleError {
     /// The torque is NaN or infinite.
+    #[error("torque is not finite")]
     NonFinite,
     /// The torque does not fit in i16 per mille (|value| > 32.767 x rated torque).
+    #[error("torque exceeds the i16 per-mille range")]
     OutOfRange,
     /// Rated torque 0 mN*m: no scale.
+    #[error("rated torque is 0 mN*m")]
     ZeroRatedTorque,
 }
-
-impl fmt::Display for TorqueScaleError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Self::NonFinite => "torque is not finite",
-            Self::OutOfRange => "torque exceeds the i16 per-mille range",
-            Self::ZeroRatedTorque => "rated torque is 0 mN*m",
-        })
-    }
-}
-
-impl std::error::Error for TorqueScaleError {}
 
 /// Exact real value of `torque_nm` in per mille of `rated_torque_mnm` (not rounded).
 fn per_mille_exact(torque_nm: f64, rated_torque_mnm: u32) -> Result<f64, TorqueScaleError> {

@@ -7,7 +7,6 @@ use super::sdo::{ObjectAddr, SdoData, SdoRequest};
 use super::{NodeId, COB_RPDO1, COB_RPDO2, COB_RPDO3, COB_RPDO4};
 use super::{COB_TPDO1, COB_TPDO2, COB_TPDO3, COB_TPDO4};
 use crate::drive::{CanFrame, FrameBuildError, FrameDecodeError};
-use std::fmt;
 
 /// COB-ID parameter bit 31: PDO does not exist / is disabled.
 pub const COB_ID_DISABLED: u32 = 0x8000_0000;
@@ -177,34 +176,24 @@ impl PdoEntry {
 pub const MAX_PDO_ENTRIES: usize = 8;
 
 /// Why a [`PdoMapping`] could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum PdoMappingBuildError {
     /// More than 8 entries (the count given).
+    #[error("{0} PDO entries (at most 8)")]
     TooManyEntries(usize),
     /// The entries add up to more than 64 bits (the total).
+    #[error("PDO mapping of {0} bits (at most 64)")]
     TooManyBits(u32),
     /// A bit length other than 8, 16 or 32.
+    #[error("mapped object of {0} bits (supported: 8, 16, 32)")]
     UnsupportedBitLength(u8),
 }
 
-impl fmt::Display for PdoMappingBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::TooManyEntries(n) => write!(f, "{n} PDO entries (at most 8)"),
-            Self::TooManyBits(b) => write!(f, "PDO mapping of {b} bits (at most 64)"),
-            Self::UnsupportedBitLength(b) => {
-                write!(f, "mapped object of {b} bits (supported: 8, 16, 32)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for PdoMappingBuildError {}
-
 /// Why values could not be packed into a PDO.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum PdoEncodeError {
     /// The number of values differs from the number of entries.
+    #[error("{got} PDO values for {expected} mapped entries")]
     ValueCount {
         /// Entries in the mapping.
         expected: u8,
@@ -212,29 +201,15 @@ pub enum PdoEncodeError {
         got: usize,
     },
     /// Value `entry` does not fit in its width (raw value above `2^bits - 1`).
+    #[error("PDO value {entry} does not fit its mapped width")]
     ValueOutOfRange {
         /// Position of the entry in the mapping.
         entry: u8,
     },
     /// The COB-ID is not a valid frame id.
+    #[error("PDO frame: {0}")]
     Frame(FrameBuildError),
 }
-
-impl fmt::Display for PdoEncodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::ValueCount { expected, got } => {
-                write!(f, "{got} PDO values for {expected} mapped entries")
-            }
-            Self::ValueOutOfRange { entry } => {
-                write!(f, "PDO value {entry} does not fit its mapped width")
-            }
-            Self::Frame(e) => write!(f, "PDO frame: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for PdoEncodeError {}
 
 /// Values of a decoded PDO, raw (zero-extended) in mapping order; see [`sign_extend`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -353,21 +328,12 @@ impl PdoMapping {
 }
 
 /// Why a PDO configuration sequence could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum PdoConfigBuildError {
     /// The COB-ID is not an 11-bit id (the value given).
+    #[error("PDO COB-ID {0:#x} exceeds 0x7ff")]
     CobIdOutOfRange(u16),
 }
-
-impl fmt::Display for PdoConfigBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::CobIdOutOfRange(id) => write!(f, "PDO COB-ID {id:#x} exceeds 0x7ff"),
-        }
-    }
-}
-
-impl std::error::Error for PdoConfigBuildError {}
 
 /// The write that disables `channel` (COB-ID parameter, sub 1, with bit 31 set).
 pub fn pdo_disable_write(

@@ -113,23 +113,12 @@ impl fmt::Display for SdoAbortCode {
 }
 
 /// Why [`SdoData`] could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum SdoDataBuildError {
     /// Expedited transfers carry 1..=4 bytes (the count given).
+    #[error("expedited SDO data of {0} bytes (allowed 1..=4)")]
     LengthOutOfRange(usize),
 }
-
-impl fmt::Display for SdoDataBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::LengthOutOfRange(n) => {
-                write!(f, "expedited SDO data of {n} bytes (allowed 1..=4)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SdoDataBuildError {}
 
 /// The 1..=4 data bytes of an expedited transfer, little-endian.
 ///
@@ -466,13 +455,16 @@ impl SdoResponse {
 }
 
 /// Why a response does not complete a request.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum SdoMatchError {
     /// The response frame itself is malformed.
+    #[error("bad SDO response: {0}")]
     Decode(FrameDecodeError),
     /// The server aborted the transfer.
+    #[error("SDO aborted: {0}")]
     Aborted(SdoAbortCode),
     /// The response is about another object.
+    #[error("SDO response for {got}, expected {expected}")]
     ObjectMismatch {
         /// Object of the request.
         expected: ObjectAddr,
@@ -480,26 +472,12 @@ pub enum SdoMatchError {
         got: ObjectAddr,
     },
     /// Download answered by an upload response or vice versa.
+    #[error("SDO response type does not fit the request")]
     UnexpectedResponse,
     /// The request was a client abort, which has no response.
+    #[error("an SDO abort request has no response")]
     NoResponseExpected,
 }
-
-impl fmt::Display for SdoMatchError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Decode(e) => write!(f, "bad SDO response: {e}"),
-            Self::Aborted(c) => write!(f, "SDO aborted: {c}"),
-            Self::ObjectMismatch { expected, got } => {
-                write!(f, "SDO response for {got}, expected {expected}")
-            }
-            Self::UnexpectedResponse => f.write_str("SDO response type does not fit the request"),
-            Self::NoResponseExpected => f.write_str("an SDO abort request has no response"),
-        }
-    }
-}
-
-impl std::error::Error for SdoMatchError {}
 
 impl From<FrameDecodeError> for SdoMatchError {
     fn from(e: FrameDecodeError) -> Self {

@@ -13,7 +13,6 @@ use super::pdo::{
 };
 use super::sdo::{SdoData, SdoRequest};
 use super::NodeId;
-use std::fmt;
 
 const fn fixed(m: Result<PdoMapping, super::pdo::PdoMappingBuildError>) -> PdoMapping {
     match m {
@@ -79,33 +78,24 @@ pub struct CstStartupConfig {
 }
 
 /// Why a startup plan could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum StartupPlanBuildError {
     /// Producer heartbeat time 0 would switch the drive's heartbeat off.
+    #[error("producer heartbeat time must be > 0 ms")]
     ProducerHeartbeatOff,
     /// Consumer heartbeat time 0 would switch host supervision off.
+    #[error("host heartbeat timeout must be > 0 ms")]
     HostSupervisionOff,
     /// The host and the drive cannot share a node id.
+    #[error("host and drive have the same node id")]
     HostNodeIsDriveNode,
     /// A cycle period of 0 us.
+    #[error("cycle period must be > 0 us")]
     ZeroCyclePeriod,
     /// A PDO COB-ID was invalid.
+    #[error("PDO configuration: {0}")]
     Pdo(PdoConfigBuildError),
 }
-
-impl fmt::Display for StartupPlanBuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::ProducerHeartbeatOff => f.write_str("producer heartbeat time must be > 0 ms"),
-            Self::HostSupervisionOff => f.write_str("host heartbeat timeout must be > 0 ms"),
-            Self::HostNodeIsDriveNode => f.write_str("host and drive have the same node id"),
-            Self::ZeroCyclePeriod => f.write_str("cycle period must be > 0 us"),
-            Self::Pdo(e) => write!(f, "PDO configuration: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for StartupPlanBuildError {}
 
 impl From<PdoConfigBuildError> for StartupPlanBuildError {
     fn from(e: PdoConfigBuildError) -> Self {

@@ -55,21 +55,12 @@ pub enum PowerState {
 }
 
 /// Why a statusword could not be decoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum StatuswordDecodeError {
     /// Bits 0-3, 5, 6 match no state pattern (the statusword).
+    #[error("statusword {0:#06x} matches no CiA 402 state")]
     Undefined(u16),
 }
-
-impl fmt::Display for StatuswordDecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Undefined(sw) => write!(f, "statusword {sw:#06x} matches no CiA 402 state"),
-        }
-    }
-}
-
-impl std::error::Error for StatuswordDecodeError {}
 
 impl PowerState {
     /// Decode statusword 0x6041.

@@ -12,7 +12,6 @@ pub mod axis;
 pub use axis::{MitDrive, MitFlavor};
 
 use crate::drive::{CanFrame, FrameBuildError, FrameDecodeError};
-use std::fmt;
 
 /// Per-motor MIT ranges. kp and kd ranges are `0..=kp_max` / `0..=kd_max`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,53 +135,33 @@ impl MitField {
 }
 
 /// Why [`MitLimits`] are unusable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum MitLimitsCheckError {
     /// A bound is NaN or infinite.
+    #[error("MIT {} limit is not finite", .0.name())]
     NonFinite(MitField),
     /// `min >= max` (or a maximum gain <= 0).
+    #[error("MIT {} range is empty", .0.name())]
     EmptyRange(MitField),
 }
 
-impl fmt::Display for MitLimitsCheckError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NonFinite(x) => write!(f, "MIT {} limit is not finite", x.name()),
-            Self::EmptyRange(x) => write!(f, "MIT {} range is empty", x.name()),
-        }
-    }
-}
-
-impl std::error::Error for MitLimitsCheckError {}
-
 /// Why MIT values could not be encoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum MitEncodeError {
     /// The value of the field is NaN or infinite.
+    #[error("MIT {} is not finite", .0.name())]
     NonFinite(MitField),
     /// The value lies outside the field's range (or a raw value exceeds its bits).
+    #[error("MIT {} outside its range", .0.name())]
     OutOfRange(MitField),
     /// The limits are unusable.
+    #[error("{0}")]
     Limits(MitLimitsCheckError),
     /// The command's bytes would read `FF FF FF FF FF FF FF FB..FE`, which motors take for
     /// a special command (clear error / enter / exit / set zero).
+    #[error("MIT command bytes equal a special command (FF..FB-FE)")]
     CollidesWithSpecial,
 }
-
-impl fmt::Display for MitEncodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NonFinite(x) => write!(f, "MIT {} is not finite", x.name()),
-            Self::OutOfRange(x) => write!(f, "MIT {} outside its range", x.name()),
-            Self::Limits(e) => write!(f, "{e}"),
-            Self::CollidesWithSpecial => {
-                f.write_str("MIT command bytes equal a special command (FF..FB-FE)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for MitEncodeError {}
 
 /// Quantise `x` (must be finite and within `[min, max]`) to `bits` bits, truncating.
 fn float_to_uint(x: f64, min: f64, max: f64, field: MitField) -> u16 {

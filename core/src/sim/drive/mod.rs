@@ -12,48 +12,38 @@ pub use mit::{SimMitConfig, SimMitDrive};
 
 use crate::drive::CanFrame;
 use crate::sim::Truth;
-use std::fmt;
 
 /// Why a simulated drive's configuration is unusable.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum SimDriveConfigError {
     /// Encoder increments per rad not finite or not > 0.
+    #[error("increments per rad must be finite and > 0")]
     BadIncrementsPerRad,
     /// Rated torque 0 mN*m.
+    #[error("rated torque must be > 0 mN*m")]
     ZeroRatedTorque,
     /// The plant's torque constant is not finite or not > 0 (no current for a torque).
+    #[error("plant torque constant must be finite and > 0")]
     BadTorqueConstant,
     /// Integration step or MIT control period of 0 us.
+    #[error("integration step / control period must be > 0 us")]
     ZeroStep,
     /// MIT motor id outside 1..=127 (the value).
+    #[error("MIT motor id {0} outside 1..=127")]
     MotorIdOutOfRange(u8),
     /// MIT reply id above 0x7FF (the value).
+    #[error("MIT reply id {0:#x} exceeds 0x7ff")]
     ReplyIdOutOfRange(u16),
     /// MIT limits unusable.
+    #[error("{0}")]
     MitLimits(crate::drive::mit::MitLimitsCheckError),
     /// Torque limit not finite or not > 0.
+    #[error("torque limit must be finite and > 0")]
     BadTorqueLimit,
     /// MIT output-to-motor ratio not finite or not > 0.
+    #[error("output rad per motor rad must be finite and > 0")]
     BadGearRatio,
 }
-
-impl fmt::Display for SimDriveConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::BadIncrementsPerRad => f.write_str("increments per rad must be finite and > 0"),
-            Self::ZeroRatedTorque => f.write_str("rated torque must be > 0 mN*m"),
-            Self::BadTorqueConstant => f.write_str("plant torque constant must be finite and > 0"),
-            Self::ZeroStep => f.write_str("integration step / control period must be > 0 us"),
-            Self::MotorIdOutOfRange(n) => write!(f, "MIT motor id {n} outside 1..=127"),
-            Self::ReplyIdOutOfRange(id) => write!(f, "MIT reply id {id:#x} exceeds 0x7ff"),
-            Self::MitLimits(e) => write!(f, "{e}"),
-            Self::BadTorqueLimit => f.write_str("torque limit must be finite and > 0"),
-            Self::BadGearRatio => f.write_str("output rad per motor rad must be finite and > 0"),
-        }
-    }
-}
-
-impl std::error::Error for SimDriveConfigError {}
 
 /// Frames a drive wants to send, in order. Fixed capacity: no allocation per cycle.
 #[derive(Debug, Clone)]
