@@ -10,8 +10,8 @@
 //! ```
 
 use rtobd::ipc::{
-    AxisEstimate, EstimatePublisher, EstimateSample, Mode, ServiceNames, StatusPublisher,
-    StatusSample, ESTIMATE_SERVICES, MAX_AXES, STATUS_SERVICES,
+    AxisEstimate, EstimatePublisher, EstimateSample, Mode, StatusPublisher, StatusSample,
+    ESTIMATE_SERVICE, MAX_AXES, STATUS_SERVICE,
 };
 use std::time::{Duration, Instant};
 
@@ -46,26 +46,12 @@ fn main() -> anyhow::Result<()> {
             ),
         }
     }
-    let names: Vec<String> = match &service {
-        Some(s) => vec![
-            s.clone(),
-            format!("{s}/event"),
-            format!("{s}/status"),
-            format!("{s}/status/event"),
-        ],
-        None => [ESTIMATE_SERVICES, STATUS_SERVICES]
-            .iter()
-            .flat_map(|n| [n.data.to_string(), n.event.to_string()])
-            .collect(),
+    let names: [String; 2] = match &service {
+        Some(s) => [s.clone(), format!("{s}/status")],
+        None => [ESTIMATE_SERVICE.to_string(), STATUS_SERVICE.to_string()],
     };
-    let mut estimates = EstimatePublisher::new(ServiceNames {
-        data: &names[0],
-        event: &names[1],
-    })?;
-    let mut status = StatusPublisher::new(ServiceNames {
-        data: &names[2],
-        event: &names[3],
-    })?;
+    let mut estimates = EstimatePublisher::new(&names[0])?;
+    let mut status = StatusPublisher::new(&names[1])?;
 
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let status_every = ((rate_hz / 10.0).round() as u64).max(1);
@@ -106,7 +92,9 @@ fn main() -> anyhow::Result<()> {
                 mode: Mode::Bilateral.as_u32(),
                 cycles: cycle + 1,
                 monotonic_ns: now_ns,
-                dropped_events: estimates.stats().failures(),
+                publish_failures: estimates.stats().lost(),
+                reader_misses: estimates.stats().reader_misses,
+                estimate_readers: estimates.stats().readers,
                 bus_load_pct: 12.5,
                 ..StatusSample::default()
             };
@@ -121,10 +109,11 @@ fn main() -> anyhow::Result<()> {
     }
     let st = estimates.stats();
     eprintln!(
-        "publish_dummy: {} samples published, {} deliveries, {} failures",
+        "publish_dummy: {} samples published, {} deliveries, {} lost, {} reader misses",
         st.published,
         st.deliveries,
-        st.failures()
+        st.lost(),
+        st.reader_misses
     );
     Ok(())
 }

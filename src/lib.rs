@@ -30,6 +30,7 @@ pub mod config;
 pub mod daemon;
 pub mod experiment;
 pub mod ipc;
+pub mod monitor;
 pub mod plot;
 pub mod rt;
 #[cfg(feature = "testing")]

@@ -390,34 +390,92 @@ impl Drop for ChildProcess {
     }
 }
 
+/// `rtob-log` as a reader process of the shared-memory services `PREFIX/estimate` and
+/// `PREFIX/status`: the reader the process tests count samples and drops with.
+pub struct LoggerProcess(ChildProcess);
+
+/// What an `rtob-log` run reported in its closing line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LoggerSummary {
+    /// Estimate samples received.
+    pub samples: u64,
+    /// Cycles missing between received samples (by the cycle counter).
+    pub drops: u64,
+    /// Its whole log.
+    pub log: String,
+}
+
+impl LoggerProcess {
+    /// Start `rtob_log` (the binary) for `duration_s` seconds, as a monitor (no files).
+    pub fn spawn(rtob_log: &std::path::Path, prefix: &str, duration_s: f64) -> Self {
+        let mut cmd = std::process::Command::new(rtob_log);
+        cmd.args(["--duration", &duration_s.to_string()])
+            .args(["--service", &format!("{prefix}/estimate")])
+            .args(["--status-service", &format!("{prefix}/status")]);
+        Self(ChildProcess::spawn(cmd, String::new()))
+    }
+
+    /// The process id (to stop and continue it).
+    pub fn pid(&self) -> i32 {
+        self.0.child.id() as i32
+    }
+
+    /// Waits for it to end; its summary. Panics with its log if it failed or printed none.
+    pub fn finish(mut self) -> LoggerSummary {
+        let status = self.0.child.wait().expect("wait for rtob-log");
+        // The stderr reader thread ends with the pipe; wait for the closing line.
+        let last = self
+            .0
+            .wait_for("estimate samples (", std::time::Duration::from_secs(10));
+        let log = self.0.drain();
+        assert!(status.success(), "rtob-log failed ({status}):\n{log}");
+        let number_after = |key: &str| -> u64 {
+            last.split(key)
+                .nth(1)
+                .and_then(|r| r.trim_start().split(|c: char| !c.is_ascii_digit()).next())
+                .and_then(|n| n.parse().ok())
+                .unwrap_or_else(|| panic!("no number after `{key}` in {last:?}"))
+        };
+        LoggerSummary {
+            samples: number_after("rtob-log:"),
+            drops: number_after("drops"),
+            log,
+        }
+    }
+}
+
 /// The daemon's own telemetry sink for `axes` axes, publishing to the shared-memory
 /// services `PREFIX/estimate` and `PREFIX/status` (with their event services) from its
 /// publisher thread, as the daemon does; the thread ends when the sink is dropped.
 pub fn shm_telemetry(
     prefix: &str,
     axes: usize,
+    loop_rate_hz: u32,
 ) -> (
     crate::daemon::telemetry::DaemonTelemetry,
     std::thread::JoinHandle<()>,
+    std::sync::Arc<crate::daemon::telemetry::TelemetryCounters>,
 ) {
-    use crate::daemon::telemetry::{spawn_publisher, DaemonTelemetry};
-    let (est_tx, est_rx) = bounded(256);
+    use crate::daemon::telemetry::{
+        estimate_queue_capacity, spawn_publisher, DaemonTelemetry, TelemetryCounters,
+    };
+    let (est_tx, est_rx) = bounded(estimate_queue_capacity(loop_rate_hz));
     let (st_tx, st_rx) = bounded(16);
     // Status snapshots for the daemon's main thread: none here, so each is counted as
     // dropped (without allocating), as when the main thread falls behind.
     let (status_tx, _) = bounded(16);
+    let counters = std::sync::Arc::new(TelemetryCounters::default());
     let publisher = spawn_publisher(
-        (
-            format!("{prefix}/estimate"),
-            format!("{prefix}/estimate/event"),
-        ),
-        (format!("{prefix}/status"), format!("{prefix}/status/event")),
+        format!("{prefix}/estimate"),
+        format!("{prefix}/status"),
         est_rx,
         st_rx,
+        counters.clone(),
     )
     .expect("shared-memory services");
     (
-        DaemonTelemetry::new(status_tx, est_tx, st_tx, axes, 0.0),
+        DaemonTelemetry::new(status_tx, est_tx, st_tx, counters.clone(), axes, 0.0),
         publisher,
+        counters,
     )
 }

@@ -2,7 +2,7 @@
 //! and a loop with exactly that many axes delivers every one of them to a shared-memory
 //! reader in another thread, through the daemon's own telemetry sink and publisher.
 
-use rtobd::ipc::{EstimateSubscriber, ServiceNames};
+use rtobd::ipc::EstimateSubscriber;
 use rtobd::rt::{Command, Mode};
 use rtobd::testing::{shm_telemetry, RigBuilder};
 use rtobd::wire::MAX_AXES;
@@ -15,13 +15,8 @@ fn every_axis_up_to_the_limit_reaches_a_reader() {
         "the documented limit (config, sample layout v2)"
     );
     let p = format!("rtobd-axis-limit-{}", std::process::id());
-    let (telemetry, publisher) = shm_telemetry(&p, MAX_AXES);
-    let (data, event) = (format!("{p}/estimate"), format!("{p}/estimate/event"));
-    let mut reader = EstimateSubscriber::new(ServiceNames {
-        data: &data,
-        event: &event,
-    })
-    .expect("reader");
+    let (telemetry, publisher, _) = shm_telemetry(&p, MAX_AXES, 1000);
+    let mut reader = EstimateSubscriber::new(&format!("{p}/estimate")).expect("reader");
     let nodes: Vec<u8> = (1..=MAX_AXES as u8).collect();
     // Each joint starts at its own angle and holds it (gravity hold): the reader can
     // tell the axes apart.

@@ -2,7 +2,7 @@
 //! holds the loop rate, takes mode changes and an e-stop from rtobctl, clears the fault,
 //! and stops safely on SIGTERM. Rates are averages over seconds, never single cycles.
 
-use rtobd::testing::ChildProcess;
+use rtobd::testing::{ChildProcess, LoggerProcess};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -18,8 +18,10 @@ fn config(socket: &str, tag: &str) -> String {
     let base =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml")).unwrap();
     let p = services(tag);
-    base.replace("command-socket = \"/tmp/rtobd-sim/control.sock\"", &format!("command-socket = \"{socket}\""))
-        + &format!("\n[ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n")
+    base.replace(
+        "command-socket = \"/tmp/rtobd-sim/control.sock\"",
+        &format!("command-socket = \"{socket}\""),
+    ) + &format!("\n[ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n")
 }
 
 /// Shared-memory service prefix of one test (tests run in parallel in one process).
@@ -104,39 +106,35 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     assert_eq!(mode, "bilateral", "{}", d.drain());
     assert_eq!(d.field("status", "faults:"), "none");
 
-    // Shared memory: about 1000 estimate samples per second, finite, counters rising.
-    let p = services("main");
-    let (est_name, est_event) = (format!("{p}/estimate"), format!("{p}/estimate/event"));
-    let mut sub = rtobd::ipc::EstimateSubscriber::new(rtobd::ipc::ServiceNames {
-        data: &est_name,
-        event: &est_event,
-    })
-    .expect("subscribe to the daemon's estimates");
-    let t0 = Instant::now();
-    let (mut n, mut last_cycle, mut finite) = (0u64, None::<u64>, true);
-    while t0.elapsed() < Duration::from_secs(2) {
-        sub.wait(Duration::from_millis(100));
-        while let Some(s) = sub.receive() {
-            assert!(
-                last_cycle.is_none_or(|c| s.cycle > c),
-                "cycle counter must rise: {:?} then {}",
-                last_cycle,
-                s.cycle
-            );
-            last_cycle = Some(s.cycle);
-            finite &= s.active_axes().iter().all(|a| {
-                a.position_rad.is_finite() && a.rtob_nm.is_finite() && a.dob_nm.is_finite()
-            });
-            assert_eq!(s.axis_count, 2);
-            n += 1;
-        }
-    }
-    let rate = n as f64 / t0.elapsed().as_secs_f64();
-    assert!(finite, "all published estimates finite");
-    assert!(
-        (rate - 1000.0).abs() < 100.0,
-        "received {rate:.0} samples/s"
+    // Shared memory: every cycle's sample reaches a reader that waits on the daemon's
+    // wake-ups (a reader the wake-ups miss drains only once per 100 ms wait and loses
+    // most samples), values finite, and no loss counted anywhere.
+    let mut sub = rtobd::ipc::EstimateSubscriber::new(&format!("{}/estimate", services("main")))
+        .expect("subscribe to the daemon's estimates");
+    let delivery = read_estimates(&mut sub, Duration::from_secs(2));
+    assert!(delivery.finite, "all published estimates finite");
+    assert_eq!(
+        delivery.axis_counts,
+        [2].into(),
+        "axis count of every sample"
     );
+    assert_eq!(
+        delivery.gaps, 0,
+        "cycles missing between samples: {delivery:?}"
+    );
+    assert!(delivery.received >= 1000, "{delivery:?}");
+    assert!(sub.stats().notifications > 0, "woken by the daemon");
+    let stats = d.ctl("stats").1;
+    for line in [
+        "estimates not queued (publisher thread behind): 0",
+        "status samples not queued: 0",
+        "samples lost in iceoryx2 (loan or send failed): 0",
+        "reader wake-ups failed: 0",
+        "reader misses (full reader buffers): 0",
+    ] {
+        assert!(stats.contains(line), "`{line}` in\n{stats}");
+    }
+    assert!(stats.contains(" to 1 readers"), "{stats}");
 
     // Mode change through rtobctl.
     let (ok, text) = d.ctl("mode hold");
@@ -171,6 +169,110 @@ fn daemon_runs_takes_commands_and_stops_safely() {
         !std::path::Path::new(&d.socket).exists(),
         "control socket removed"
     );
+}
+
+/// What a reader saw of the daemon's estimates.
+#[derive(Debug, Default)]
+struct Delivery {
+    received: u64,
+    /// Cycles missing between consecutive samples.
+    gaps: u64,
+    finite: bool,
+    axis_counts: std::collections::BTreeSet<u32>,
+}
+
+/// Reads estimates as a logger does (block on the wake-up, drain) for `span`. The cycle
+/// counter must rise; every skipped cycle is a gap.
+fn read_estimates(sub: &mut rtobd::ipc::EstimateSubscriber, span: Duration) -> Delivery {
+    let t0 = Instant::now();
+    let mut d = Delivery {
+        finite: true,
+        ..Delivery::default()
+    };
+    let mut last_cycle = None::<u64>;
+    while t0.elapsed() < span {
+        sub.wait(Duration::from_millis(100));
+        while let Some(s) = sub.receive() {
+            if let Some(c) = last_cycle {
+                assert!(s.cycle > c, "cycle counter must rise: {c} then {}", s.cycle);
+                d.gaps += s.cycle - c - 1;
+            }
+            last_cycle = Some(s.cycle);
+            d.finite &= s.active_axes().iter().all(|a| {
+                a.position_rad.is_finite() && a.rtob_nm.is_finite() && a.dob_nm.is_finite()
+            });
+            d.axis_counts.insert(s.axis_count);
+            d.received += 1;
+        }
+    }
+    d
+}
+
+/// Up to MAX_READERS readers at once, in separate processes, each get every sample; a
+/// reader that is stopped (SIGSTOP) for longer than its buffer lasts loses only its own
+/// samples, knows how many by the cycle counter, and the daemon counts them.
+#[test]
+fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
+    let mut d = Daemon::start("readers");
+    d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
+    let rtob_log = std::path::Path::new(env!("CARGO_BIN_EXE_rtob-log"));
+    let prefix = services("readers");
+    let others = rtobd::ipc::MAX_READERS - 2;
+    let logs: Vec<_> = (0..others)
+        .map(|_| LoggerProcess::spawn(rtob_log, &prefix, 6.0))
+        .collect();
+    let stalled = LoggerProcess::spawn(rtob_log, &prefix, 6.0);
+    let mut sub = rtobd::ipc::EstimateSubscriber::new(&format!("{}/estimate", services("readers")))
+        .expect("this test's reader");
+    // Let every reader connect (reading meanwhile), then stop one for 1.5 s: three times
+    // what its 512-sample buffer holds at 1 kHz.
+    read_estimates(&mut sub, Duration::from_millis(1500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(stalled.pid(), libc::SIGSTOP) };
+    let during = read_estimates(&mut sub, Duration::from_millis(1500));
+    // SAFETY: as above.
+    unsafe { libc::kill(stalled.pid(), libc::SIGCONT) };
+    let after = read_estimates(&mut sub, Duration::from_millis(1500));
+    // Done reading: a reader left unread would miss samples of its own from here on.
+    drop(sub);
+    assert_eq!(
+        (during.gaps, after.gaps),
+        (0, 0),
+        "this reader lost samples while another was stopped: {during:?} {after:?}"
+    );
+    for (k, log) in logs.into_iter().enumerate() {
+        let r = log.finish();
+        assert_eq!(r.drops, 0, "reader {k} lost samples:\n{}", r.log);
+        assert!(
+            r.samples >= 4000,
+            "reader {k} got {} samples in 6 s:\n{}",
+            r.samples,
+            r.log
+        );
+    }
+    let r = stalled.finish();
+    let (stalled_drops, err) = (r.drops, r.log);
+    // Stopped 1.5 s at 1 kHz with a 512-sample buffer: about 1000 samples missed it.
+    assert!(
+        (500..=1500).contains(&stalled_drops),
+        "the stopped reader's drops by cycle counter: {stalled_drops}\n{err}"
+    );
+    let stats = d.ctl("stats").1;
+    let field = |key: &str| -> u64 {
+        stats
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or_else(|| panic!("no `{key}` in\n{stats}"))
+    };
+    // The daemon counted exactly the stopped reader's misses, and lost nothing itself.
+    assert_eq!(
+        field("reader misses (full reader buffers):"),
+        stalled_drops,
+        "{stats}"
+    );
+    assert_eq!(field("estimates not queued (publisher thread behind):"), 0);
+    assert_eq!(field("samples lost in iceoryx2 (loan or send failed):"), 0);
 }
 
 #[test]
@@ -449,4 +551,96 @@ fn ctrl_c_stops_a_calibration_and_writes_nothing() {
     let reason = std::fs::read_to_string(dir.join("cal/master.toml.failed.txt")).unwrap();
     assert!(reason.contains("aborted"), "{reason}");
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// `rtobctl top` as a person uses it: in a terminal (tmux, as over SSH) against the
+/// running daemon. The screen shows both axes, the mode and the counters, changes while
+/// the loop runs, and `q` quits.
+#[test]
+fn top_shows_the_running_daemon_in_a_terminal() {
+    let tmux_present = Command::new("tmux").arg("-V").output().is_ok();
+    assert!(
+        tmux_present,
+        "tmux is needed for this test (scripts/setup.sh installs it)"
+    );
+    let mut d = Daemon::start("top");
+    d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
+    let server = format!("rtobd-top-{}", std::process::id());
+    let tmux = |args: &[&str]| {
+        Command::new("tmux")
+            .args(["-L", &server])
+            .args(args)
+            .output()
+            .expect("tmux")
+    };
+    let p = services("top");
+    let top = format!(
+        "{} --socket {} top --service {p}/estimate --status-service {p}/status",
+        env!("CARGO_BIN_EXE_rtobctl"),
+        d.socket
+    );
+    let out = tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        "top",
+        "-x",
+        "160",
+        "-y",
+        "40",
+        &top,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let screen =
+        || String::from_utf8_lossy(&tmux(&["capture-pane", "-p", "-t", "top"]).stdout).to_string();
+    let cycle_on = |s: &str| -> Option<u64> {
+        s.split("cycle ")
+            .nth(1)?
+            .split_whitespace()
+            .next()?
+            .parse()
+            .ok()
+    };
+    let needles = [
+        "mode bilateral",
+        "faults none",
+        "master",
+        "slave",
+        "RTOB N*m",
+        "wake-up us p50",
+        "bus load",
+        "reader misses 0",
+        "drops 0",
+    ];
+    // Everything shows within seconds (the axis names come from the control socket once
+    // the daemon has a status to give).
+    let end = Instant::now() + Duration::from_secs(15);
+    let mut first = screen();
+    while needles.iter().any(|n| !first.contains(n)) && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(200));
+        first = screen();
+    }
+    for needle in needles {
+        assert!(
+            first.contains(needle),
+            "`{needle}` not on the screen:\n{first}"
+        );
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+    let second = screen();
+    assert!(
+        cycle_on(&second) > cycle_on(&first),
+        "the view is live:\n{first}\n---\n{second}"
+    );
+    tmux(&["send-keys", "-t", "top", "q"]);
+    let end = Instant::now() + Duration::from_secs(5);
+    while tmux(&["has-session", "-t", "top"]).status.success() {
+        assert!(Instant::now() < end, "q did not quit:\n{}", screen());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    tmux(&["kill-server"]);
 }

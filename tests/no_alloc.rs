@@ -99,7 +99,8 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
     use rtobd::rt::Command;
     use rtobd::testing::{shm_telemetry, RigBuilder};
 
-    let (telemetry, publisher) = shm_telemetry(&format!("rtobd-noalloc-{}", std::process::id()), 2);
+    let (telemetry, publisher, _) =
+        shm_telemetry(&format!("rtobd-noalloc-{}", std::process::id()), 2, 1000);
     let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(telemetry);
     let (cycle, ctx) = (&mut rig.cycle, &rig.commands);
     cycle.enable_drives();

@@ -324,7 +324,7 @@ mod daemon_over_vcan {
             .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
             + &format!(
                 "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\nmax-position-jump-rad = {jump_rad}\n\
-                 [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\nevent-service = \"{p}/estimate/event\"\n"
+                 [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n"
             );
         let path = dir.join("vcan.toml");
         std::fs::write(&path, cfg).unwrap();
@@ -387,23 +387,13 @@ mod daemon_over_vcan {
     #[test]
     fn truth_crosses_processes_and_matches_the_daemons_estimate() {
         use rtobd::ipc::truth::TruthSubscriber;
-        use rtobd::ipc::{EstimateSubscriber, ServiceNames};
+        use rtobd::ipc::EstimateSubscriber;
         let sim = two_drive_sim();
         let mut d = Rtobd::start("truth");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
-        let (t_data, t_event) = (sim.1.clone(), format!("{}/event", sim.1));
-        let mut truth = TruthSubscriber::new(ServiceNames {
-            data: &t_data,
-            event: &t_event,
-        })
-        .expect("truth service");
+        let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
         let p = format!("rtobd-vcan-truth-{}", std::process::id());
-        let (e_data, e_event) = (format!("{p}/estimate"), format!("{p}/estimate/event"));
-        let mut est = EstimateSubscriber::new(ServiceNames {
-            data: &e_data,
-            event: &e_event,
-        })
-        .expect("estimate service");
+        let mut est = EstimateSubscriber::new(&format!("{p}/estimate")).expect("estimate service");
         // Readers connect lazily: wait (bounded) for a truth sample with both drives
         // enabled and an estimate sample.
         let end = Instant::now() + Duration::from_secs(10);

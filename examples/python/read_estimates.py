@@ -17,6 +17,9 @@ import time
 import iceoryx2 as iox2
 
 MAX_AXES = 16
+# Must equal Topic::SUBSCRIBER_BUFFER for EstimateSample in src/ipc/mod.rs: while this
+# many samples are unread, new ones miss this reader (a gap in the cycle counter).
+SUBSCRIBER_BUFFER = 512
 ESTIMATE_LAYOUT_VERSION = 2
 MODES = {0: "idle", 1: "hold", 2: "bilateral", 3: "identify", 4: "fault-stop"}
 
@@ -73,9 +76,9 @@ def open_reader(node, service: str):
         .max_publishers(1)
         .max_subscribers(8)
         .history_size(0)
-        .subscriber_max_buffer_size(32)
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
         .subscriber_max_borrowed_samples(2)
-        .enable_safe_overflow(True)
+        .enable_safe_overflow(False)
         .open_or_create()
     )
     event = (
@@ -85,7 +88,10 @@ def open_reader(node, service: str):
         .max_listeners(8)
         .open_or_create()
     )
-    return data.subscriber_builder().buffer_size(32).create(), event.listener_builder().create()
+    return (
+        data.subscriber_builder().buffer_size(SUBSCRIBER_BUFFER).create(),
+        event.listener_builder().create(),
+    )
 
 
 def main() -> int:

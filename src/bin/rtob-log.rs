@@ -4,8 +4,8 @@
 use anyhow::{Context, Result};
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
-    fault, EstimateSample, EstimateSubscriber, Mode, ServiceNames, StatusSample, StatusSubscriber,
-    ESTIMATE_SERVICES, MAX_AXES, STATUS_SERVICES,
+    fault, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber,
+    ESTIMATE_SERVICE, MAX_AXES, STATUS_SERVICE,
 };
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -185,29 +185,24 @@ fn status_text(s: &Option<StatusSample>) -> String {
             } else {
                 faults.join("|")
             };
+            let lost_by_daemon =
+                s.estimates_not_queued + s.statuses_not_queued + s.publish_failures;
             format!(
-                "mode {mode} | faults {faults} | overruns {} | bus {:.1} %",
-                s.overruns, s.bus_load_pct
+                "mode {mode} | faults {faults} | overruns {} | bus {:.1} % | readers {} | \
+                 lost by the daemon {lost_by_daemon} | reader misses {}",
+                s.overruns, s.bus_load_pct, s.estimate_readers, s.reader_misses
             )
         }
     }
 }
 
 fn record(o: &Options) -> Result<()> {
-    let est_name = o.service.as_deref().unwrap_or(ESTIMATE_SERVICES.data);
-    let est_event = format!("{est_name}/event");
-    let st_name = o.status_service.as_deref().unwrap_or(STATUS_SERVICES.data);
-    let st_event = format!("{st_name}/event");
+    let est_name = o.service.as_deref().unwrap_or(ESTIMATE_SERVICE);
+    let st_name = o.status_service.as_deref().unwrap_or(STATUS_SERVICE);
     install_signal_handlers()?;
 
-    let mut estimates = EstimateSubscriber::new(ServiceNames {
-        data: est_name,
-        event: &est_event,
-    })?;
-    let mut status = StatusSubscriber::new(ServiceNames {
-        data: st_name,
-        event: &st_event,
-    })?;
+    let mut estimates = EstimateSubscriber::new(est_name)?;
+    let mut status = StatusSubscriber::new(st_name)?;
 
     let create = |p: &PathBuf| File::create(p).with_context(|| format!("creating {}", p.display()));
     let mut rec = Recorder {
@@ -240,10 +235,19 @@ fn record(o: &Options) -> Result<()> {
         }
     );
 
+    let mut warned_silent = false;
     while !STOP.load(Ordering::Relaxed) {
         let now = Instant::now();
         if deadline.is_some_and(|d| now >= d) {
             break;
+        }
+        if total == 0 && !warned_silent && start.elapsed() >= Duration::from_secs(2) {
+            warned_silent = true;
+            eprintln!(
+                "rtob-log: no estimate sample on {est_name} in 2 s: is rtobd running, with \
+                 ipc.estimate-service = {est_name:?}? A user outside the daemon's group \
+                 cannot open its shared memory. Still listening."
+            );
         }
         let slice = deadline.map_or(Duration::from_millis(100), |d| {
             (d - now).min(Duration::from_millis(100))

@@ -54,6 +54,20 @@ enum Request {
     /// accepted only by a daemon started with RTOBD_DEBUG_COMMANDS=1).
     #[command(hide = true)]
     DebugStall { ms: u32 },
+    /// Live view: each axis's position, velocity, DOB, RTOB and command with an RTOB
+    /// history, mode and faults, loop timing, bus load, readers and losses. Reads the
+    /// shared-memory topics (any user who can read them); q, Esc or Ctrl-C quits.
+    Top {
+        /// Estimate service [default: rtobd/estimate].
+        #[arg(long, value_name = "NAME", default_value = rtobd::ipc::ESTIMATE_SERVICE)]
+        service: String,
+        /// Status service [default: rtobd/status].
+        #[arg(long, value_name = "NAME", default_value = rtobd::ipc::STATUS_SERVICE)]
+        status_service: String,
+        /// Redraw interval, ms.
+        #[arg(long, value_name = "MS", default_value_t = 250)]
+        refresh_ms: u64,
+    },
     /// Print a shell completion script.
     Completions {
         #[arg(value_name = "SHELL")]
@@ -84,7 +98,7 @@ fn request_line(r: &Request) -> String {
         Request::ClearFault => "clear-fault".into(),
         Request::IdentifyVelocity { axis, speed } => format!("identify-velocity {axis} {speed}"),
         Request::DebugStall { ms } => format!("debug-stall {ms}"),
-        Request::Completions { .. } => unreachable!("handled locally"),
+        Request::Completions { .. } | Request::Top { .. } => unreachable!("handled locally"),
     }
 }
 
@@ -99,28 +113,43 @@ fn main() {
         );
         return;
     }
+    if let Request::Top {
+        service,
+        status_service,
+        refresh_ms,
+    } = &cli.request
+    {
+        // Axis names from the daemon once it answers with them (tried for 30 s, off the
+        // view's thread); the view works without them.
+        let (names_tx, names_rx) = crossbeam_channel::bounded(1);
+        let socket = cli.socket.clone();
+        std::thread::spawn(move || {
+            for _ in 0..30 {
+                let names =
+                    exchange(&socket, "status").map_or_else(|_| Vec::new(), |r| axis_names(&r));
+                if !names.is_empty() {
+                    let _ = names_tx.send(names);
+                    return;
+                }
+                std::thread::sleep(Duration::from_secs(1));
+            }
+        });
+        let refresh = Duration::from_millis((*refresh_ms).max(20));
+        if let Err(e) = rtobd::monitor::run(service, status_service, names_rx, refresh) {
+            eprintln!("rtobctl top: {e:#}");
+            std::process::exit(1);
+        }
+        return;
+    }
     let socket = cli.socket.display().to_string();
     let request = request_line(&cli.request);
-    let mut stream = match UnixStream::connect(&cli.socket) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!(
-                "rtobctl: cannot reach rtobd at {socket}: {e} (is it running? right --socket?)"
-            );
+    let reply = match exchange(&cli.socket, &request) {
+        Ok(r) => r,
+        Err(why) => {
+            eprintln!("rtobctl: {why} (rtobd at {socket}; is it running? right --socket?)");
             std::process::exit(2);
         }
     };
-    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
-    if stream.write_all(format!("{request}\n").as_bytes()).is_err() {
-        eprintln!("rtobctl: could not send the request");
-        std::process::exit(2);
-    }
-    let _ = stream.shutdown(std::net::Shutdown::Write);
-    let mut reply = String::new();
-    if stream.read_to_string(&mut reply).is_err() || reply.is_empty() {
-        eprintln!("rtobctl: no reply from rtobd");
-        std::process::exit(2);
-    }
     let ok = reply.starts_with("ok");
     let body = reply
         .strip_prefix("ok\n")
@@ -132,6 +161,33 @@ fn main() {
         eprint!("{reply}");
         std::process::exit(1);
     }
+}
+
+/// The axis names in a `status` reply ("axis NAME: ...").
+fn axis_names(reply: &str) -> Vec<String> {
+    reply
+        .lines()
+        .filter_map(|l| {
+            l.strip_prefix("axis ")?
+                .split_once(':')
+                .map(|(n, _)| n.to_string())
+        })
+        .collect()
+}
+
+/// One request line, one reply.
+fn exchange(socket: &std::path::Path, request: &str) -> Result<String, String> {
+    let mut stream = UnixStream::connect(socket).map_err(|e| format!("cannot reach rtobd: {e}"))?;
+    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+    stream
+        .write_all(format!("{request}\n").as_bytes())
+        .map_err(|_| "could not send the request".to_string())?;
+    let _ = stream.shutdown(std::net::Shutdown::Write);
+    let mut reply = String::new();
+    if stream.read_to_string(&mut reply).is_err() || reply.is_empty() {
+        return Err("no reply from rtobd".into());
+    }
+    Ok(reply)
 }
 
 #[cfg(test)]
@@ -154,6 +210,10 @@ mod tests {
             "identify-velocity master -40"
         );
         assert!(Cli::try_parse_from(["rtobctl", "mode", "fast"]).is_err());
+        assert_eq!(
+            axis_names("ok\nmode: hold\naxis master: position +0.1 rad\naxis slave: position 0\n"),
+            ["master", "slave"]
+        );
         assert!(Cli::try_parse_from(["rtobctl"]).is_err());
     }
 }

@@ -120,6 +120,7 @@ pub enum StopMode {
 pub struct RawIpc {
     pub estimate_service: Option<String>,
     pub status_service: Option<String>,
+    /// Not a setting (the event service is derived); read only to refuse it clearly.
     pub event_service: Option<String>,
     pub status_rate_hz: Option<f64>,
 }

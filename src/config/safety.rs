@@ -31,7 +31,6 @@ pub struct SafetySettings {
 pub struct IpcSettings {
     pub estimate_service: String,
     pub status_service: String,
-    pub event_service: String,
     /// Status publication rate, Hz (at most the loop rate).
     pub status_rate_hz: f64,
 }
@@ -144,23 +143,28 @@ pub fn ipc(raw: &RawIpc, loop_rate_hz: u32) -> Result<IpcSettings> {
     };
     let estimate_service = service("estimate-service", &raw.estimate_service, "rtobd/estimate")?;
     let status_service = service("status-service", &raw.status_service, "rtobd/status")?;
-    let event_service = service("event-service", &raw.event_service, "rtobd/event")?;
-    let named = [
-        ("status-service", &status_service),
-        ("event-service", &event_service),
-    ];
-    for (i, (key, s)) in named.iter().enumerate() {
-        let earlier = [("estimate-service", &estimate_service)]
-            .into_iter()
-            .chain(named[..i].iter().copied());
-        for (other, o) in earlier {
-            if *s == o {
-                return Err(ConfigError::new(
-                    format!("ipc.{key}"),
-                    format!("{s:?} is also ipc.{other}; every service needs its own name"),
-                ));
-            }
-        }
+    if let Some(v) = &raw.event_service {
+        return Err(ConfigError::new(
+            "ipc.event-service",
+            format!(
+                "{v:?} is not a setting: the event service of each topic is its service's name \
+                 plus \"/event\" (here {:?}), the name every reader derives; remove the key",
+                crate::ipc::event_service_name(&estimate_service)
+            ),
+        ));
+    }
+    let event = crate::ipc::event_service_name;
+    if status_service == estimate_service
+        || status_service == event(&estimate_service)
+        || estimate_service == event(&status_service)
+    {
+        return Err(ConfigError::new(
+            "ipc.status-service",
+            format!(
+                "{status_service:?} collides with ipc.estimate-service {estimate_service:?} \
+                 (or its event service, NAME/event); give each topic its own name"
+            ),
+        ));
     }
     let status_rate_hz = real_or("ipc.status-rate-hz", raw.status_rate_hz, 10.0, |path, v| {
         real(
@@ -175,7 +179,6 @@ pub fn ipc(raw: &RawIpc, loop_rate_hz: u32) -> Result<IpcSettings> {
     Ok(IpcSettings {
         estimate_service,
         status_service,
-        event_service,
         status_rate_hz,
     })
 }

@@ -48,12 +48,8 @@ fn base_is_valid_with_documented_defaults() {
     assert_eq!(c.stop_damping_nm_s_per_rad(1), Some(2.0e-4));
     let i = &c.ipc;
     assert_eq!(
-        [
-            i.estimate_service.as_str(),
-            &i.status_service,
-            &i.event_service
-        ],
-        ["rtobd/estimate", "rtobd/status", "rtobd/event"]
+        [i.estimate_service.as_str(), &i.status_service],
+        ["rtobd/estimate", "rtobd/status"]
     );
     assert_eq!(i.status_rate_hz, 10.0);
 }
@@ -262,11 +258,21 @@ fn safety_rules() {
 #[test]
 fn ipc_rules() {
     let ipc = |body: &str| format!("bus-load-warn = 0.8\n\n[ipc]\n{body}\n");
-    let e = error_of(&[(AFTER_BUS, &ipc("event-service = \"rtobd/status\""))]);
+    let e = error_of(&[(AFTER_BUS, &ipc("event-service = \"rtobd/event\""))]);
     assert_error(
         &e,
         "ipc.event-service",
-        &["\"rtobd/status\" is also ipc.status-service"],
+        &[
+            "is not a setting",
+            "\"rtobd/estimate/event\"",
+            "remove the key",
+        ],
+    );
+    let e = error_of(&[(AFTER_BUS, &ipc("status-service = \"rtobd/estimate/event\""))]);
+    assert_error(
+        &e,
+        "ipc.status-service",
+        &["collides with ipc.estimate-service \"rtobd/estimate\""],
     );
     let e = error_of(&[(AFTER_BUS, &ipc("status-rate-hz = 2000.0"))]);
     assert_error(

@@ -16,9 +16,11 @@ fn shipped(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Keys the hardware example cannot use at the same time as the ones it does use; each
-/// must still appear in one of its comments.
-const ALTERNATIVES: [&str; 16] = [
+/// Keys the hardware example cannot use at the same time as the ones it does use, or
+/// that the schema reads only to refuse them clearly; each must still appear in one of
+/// its comments.
+const ALTERNATIVES: [&str; 17] = [
+    "ipc.event-service",
     "bus.data-bitrate",
     "axis.mit-reply-id",
     "axis.mit-limits.p-min-rad",

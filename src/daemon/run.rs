@@ -9,7 +9,7 @@ use super::lifecycle::{bring_up, take_down, with_configured_bus, OnBus};
 use super::notify::Notifier;
 use super::server::{ControlServer, SharedStatus};
 use super::setup::{cycle_parts, CycleParts};
-use super::telemetry::{start_telemetry, StatusSnapshot};
+use super::telemetry::{start_telemetry, DropLog, StatusSnapshot, TelemetryCounters};
 use crate::bus::CanBus;
 use crate::config::{BusKind, Config};
 use crate::drive::AxisStatus;
@@ -76,7 +76,8 @@ fn run_on<B: CanBus + Send + 'static>(
     let (ev_tx, ev_rx) = bounded::<Event>(4096);
     let (status_tx, status_rx) = bounded::<StatusSnapshot>(16);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let shared = Arc::new(SharedStatus::new(names.clone()));
+    let counters = Arc::new(TelemetryCounters::default());
+    let shared = Arc::new(SharedStatus::new(names.clone(), counters.clone()));
     let server = ControlServer::start(
         &cfg.daemon.command_socket,
         cfg.daemon.command_group.as_deref(),
@@ -96,7 +97,7 @@ fn run_on<B: CanBus + Send + 'static>(
     let start_mode = parts.start_mode;
     let rt_cmd_tx = cmd_tx.clone();
     // Shared memory: ports are created (and checked) now, before anything is powered.
-    let (telemetry, publisher) = start_telemetry(&cfg, status_tx)?;
+    let (telemetry, publisher) = start_telemetry(&cfg, status_tx, counters.clone())?;
     let ipc = &cfg.ipc;
     info!(estimates = %ipc.estimate_service, status = %ipc.status_service, "shared-memory services up");
     let rt = std::thread::Builder::new()
@@ -154,6 +155,7 @@ fn run_on<B: CanBus + Send + 'static>(
     let mut overrun_log = OverrunLog::default();
     let can_interface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
     let mut last_status = None;
+    let mut drop_log = DropLog::new(Duration::from_secs(5));
     loop {
         let stop_now = signalled.load(Ordering::Relaxed)
             || opts
@@ -174,6 +176,9 @@ fn run_on<B: CanBus + Send + 'static>(
             storm = s.fault_flags & crate::rt::fault::OVERRUN_STORM != 0;
             shared.update(s);
             last_status = Some(s);
+        }
+        if let Some(line) = drop_log.poll(counters.read(), Instant::now()) {
+            warn!("{line}");
         }
         if !ready_sent && latest_cycle > 0 {
             notifier.ready("real-time loop running");

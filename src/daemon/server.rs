@@ -2,7 +2,7 @@
 //! the reply. Only root, the daemon's own user, or members of `command-group` may command;
 //! the kernel names the peer (`SO_PEERCRED`).
 
-use super::telemetry::StatusSnapshot;
+use super::telemetry::{StatusSnapshot, TelemetryCounters};
 use crate::daemon::control::{parse_request, Request};
 use crate::rt::{describe_faults, Command, CommandRefusal};
 use crossbeam_channel::{bounded, Receiver, Sender};
@@ -20,13 +20,15 @@ use std::time::Duration;
 pub struct SharedStatus {
     names: Vec<String>,
     latest: Mutex<Option<StatusSnapshot>>,
+    telemetry: Arc<TelemetryCounters>,
 }
 
 impl SharedStatus {
-    pub fn new(names: Vec<String>) -> Self {
+    pub fn new(names: Vec<String>, telemetry: Arc<TelemetryCounters>) -> Self {
         Self {
             names,
             latest: Mutex::new(None),
+            telemetry,
         }
     }
 
@@ -65,7 +67,8 @@ impl SharedStatus {
             return "ok\nstarting: no statistics yet\n".into();
         };
         let us = |ns: u64| ns as f64 / 1000.0;
-        format!(
+        let t = self.telemetry.read();
+        let mut text = format!(
             "ok\ncycles: {}\noverruns: {} ({} periods skipped)\nmissed feedback: {}\nsend failures: {}\nreceive failures: {}\nsaturated commands: {}\n\
              dropped events: {}\ndropped status: {}\nwake-up latency us: p50 {:.0} p90 {:.0} p99 {:.0} max {:.0}\n\
              compute time us: p50 {:.1} p99 {:.1} max {:.1}\n",
@@ -85,7 +88,25 @@ impl SharedStatus {
             us(s.compute_ns[0]),
             us(s.compute_ns[1]),
             us(s.compute_ns[2]),
-        )
+        );
+        text.push_str(&format!(
+            "estimates published: {} to {} readers\n\
+             estimates not queued (publisher thread behind): {}\n\
+             status samples not queued: {}\n\
+             samples lost in iceoryx2 (loan or send failed): {}\n\
+             reader wake-ups failed: {}\n\
+             reader misses (full reader buffers): {}\n\
+             dead readers removed: {}\n",
+            t.estimates_published,
+            t.estimate_readers,
+            t.estimates_not_queued,
+            t.statuses_not_queued,
+            t.publish_failures,
+            t.notify_failures,
+            t.reader_misses,
+            t.dead_readers_removed,
+        ));
+        text
     }
 }
 

@@ -1,12 +1,139 @@
-//! The daemon's telemetry sink: runs in the real-time thread, so it only copies into
-//! preallocated storage and uses `try_send` (a full channel drops the status, counted).
+//! The daemon's telemetry: the sink in the real-time thread, which only copies into
+//! preallocated storage and uses `try_send`, and the shared-memory publisher thread.
+//! Every sample that does not reach a reader is counted where that happens
+//! ([`TelemetryCounters`]).
 
 use crate::ipc::{
-    AxisEstimate, EstimatePublisher, EstimateSample, ServiceNames, StatusPublisher, StatusSample,
-    MAX_AXES,
+    AxisEstimate, EstimatePublisher, EstimateSample, StatusPublisher, StatusSample, MAX_AXES,
 };
 use crate::rt::{AxisOutput, FaultLatch, LoopStats, Mode, Telemetry};
 use crossbeam_channel::{Receiver, Sender};
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Where telemetry samples get lost, each counted by the thread where it happens: the
+/// real-time thread (publisher queue full), the publisher thread (iceoryx2). Read by the
+/// control server (`rtobctl stats`), the daemon's log and the status sample. Relaxed
+/// atomics: wait-free on every side.
+#[derive(Debug, Default)]
+pub struct TelemetryCounters {
+    estimates_not_queued: AtomicU64,
+    statuses_not_queued: AtomicU64,
+    estimates_published: AtomicU64,
+    publish_failures: AtomicU64,
+    notify_failures: AtomicU64,
+    reader_misses: AtomicU64,
+    estimate_readers: AtomicU64,
+    dead_readers_removed: AtomicU64,
+}
+
+/// A reading of [`TelemetryCounters`]: totals since the daemon started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TelemetryDrops {
+    /// Estimate samples the real-time thread could not queue for the publisher thread.
+    pub estimates_not_queued: u64,
+    /// Status samples the real-time thread could not queue for the publisher thread.
+    pub statuses_not_queued: u64,
+    /// Estimate samples handed to iceoryx2.
+    pub estimates_published: u64,
+    /// Samples of either topic lost inside iceoryx2 (loan or send failed).
+    pub publish_failures: u64,
+    /// Wake-ups that failed (the samples were delivered).
+    pub notify_failures: u64,
+    /// Estimate samples a connected reader's full buffer refused, summed over readers.
+    pub reader_misses: u64,
+    /// Estimate readers connected at the latest sample.
+    pub estimate_readers: u64,
+    /// Readers whose process died without closing its ports, cleaned up by the daemon.
+    pub dead_readers_removed: u64,
+}
+
+impl TelemetryDrops {
+    /// Samples the daemon lost before any reader could get them.
+    pub fn lost_before_readers(&self) -> u64 {
+        self.estimates_not_queued + self.statuses_not_queued + self.publish_failures
+    }
+
+    /// Every loss and failure together: non-zero means some reader lacks samples.
+    pub fn total(&self) -> u64 {
+        self.lost_before_readers() + self.notify_failures + self.reader_misses
+    }
+}
+
+impl TelemetryCounters {
+    /// Wait-free reading of all counters.
+    pub fn read(&self) -> TelemetryDrops {
+        TelemetryDrops {
+            estimates_not_queued: self.estimates_not_queued.load(Relaxed),
+            statuses_not_queued: self.statuses_not_queued.load(Relaxed),
+            estimates_published: self.estimates_published.load(Relaxed),
+            publish_failures: self.publish_failures.load(Relaxed),
+            notify_failures: self.notify_failures.load(Relaxed),
+            reader_misses: self.reader_misses.load(Relaxed),
+            estimate_readers: self.estimate_readers.load(Relaxed),
+            dead_readers_removed: self.dead_readers_removed.load(Relaxed),
+        }
+    }
+
+    /// The publisher thread's counters (it is their only writer).
+    fn store_published(&self, est: &EstimatePublisher, st: &StatusPublisher) {
+        let (e, s) = (est.stats(), st.stats());
+        self.estimates_published.store(e.published, Relaxed);
+        self.publish_failures.store(e.lost() + s.lost(), Relaxed);
+        self.notify_failures
+            .store(e.notify_failures + s.notify_failures, Relaxed);
+        self.reader_misses.store(e.reader_misses, Relaxed);
+        self.estimate_readers.store(u64::from(e.readers), Relaxed);
+    }
+}
+
+/// Turns increases of the drop counters into log lines, at most one per `interval`, so a
+/// persistent loss cannot flood the journal.
+#[derive(Debug)]
+pub struct DropLog {
+    interval: Duration,
+    last_logged: Option<Instant>,
+    logged: TelemetryDrops,
+}
+
+impl DropLog {
+    pub fn new(interval: Duration) -> Self {
+        Self {
+            interval,
+            last_logged: None,
+            logged: TelemetryDrops::default(),
+        }
+    }
+
+    /// A log line if `now_drops` has losses not yet reported and the interval has passed
+    /// since the previous line.
+    pub fn poll(&mut self, now_drops: TelemetryDrops, now: Instant) -> Option<String> {
+        if now_drops.total() == self.logged.total()
+            || self
+                .last_logged
+                .is_some_and(|t| now.duration_since(t) < self.interval)
+        {
+            return None;
+        }
+        let d = |a: u64, b: u64| a - b.min(a);
+        let o = self.logged;
+        let line = format!(
+            "telemetry losses since the last report: {} estimates and {} status samples \
+             not queued (publisher thread behind), {} lost in iceoryx2, {} wake-ups failed, \
+             {} samples missed by full reader buffers ({} readers connected)",
+            d(now_drops.estimates_not_queued, o.estimates_not_queued),
+            d(now_drops.statuses_not_queued, o.statuses_not_queued),
+            d(now_drops.publish_failures, o.publish_failures),
+            d(now_drops.notify_failures, o.notify_failures),
+            d(now_drops.reader_misses, o.reader_misses),
+            now_drops.estimate_readers,
+        );
+        self.logged = now_drops;
+        self.last_logged = Some(now);
+        Some(line)
+    }
+}
 
 /// A copy of the loop's state, sent to the main thread at the status rate.
 #[derive(Debug, Clone, Copy)]
@@ -65,11 +192,10 @@ pub struct DaemonTelemetry {
     tx: Sender<StatusSnapshot>,
     estimates: Sender<EstimateSample>,
     statuses: Sender<StatusSample>,
+    counters: Arc<TelemetryCounters>,
     sample: EstimateSample,
     snapshot: StatusSnapshot,
     last_fault_cycle: u64,
-    /// Samples the publisher thread could not take (it fell behind).
-    pub dropped_samples: u64,
     bus_load_pct: f32,
 }
 
@@ -78,6 +204,7 @@ impl DaemonTelemetry {
         tx: Sender<StatusSnapshot>,
         estimates: Sender<EstimateSample>,
         statuses: Sender<StatusSample>,
+        counters: Arc<TelemetryCounters>,
         axis_count: usize,
         bus_load_pct: f32,
     ) -> Self {
@@ -85,12 +212,12 @@ impl DaemonTelemetry {
             tx,
             estimates,
             statuses,
+            counters,
             sample: EstimateSample {
                 axis_count: axis_count.min(MAX_AXES) as u32,
                 ..EstimateSample::default()
             },
             last_fault_cycle: crate::ipc::NO_FAULT_CYCLE,
-            dropped_samples: 0,
             bus_load_pct,
             snapshot: StatusSnapshot {
                 cycle: 0,
@@ -153,7 +280,7 @@ impl Telemetry for DaemonTelemetry {
             };
         }
         if self.estimates.try_send(self.sample).is_err() {
-            self.dropped_samples += 1;
+            self.counters.estimates_not_queued.fetch_add(1, Relaxed);
         }
     }
 
@@ -196,7 +323,7 @@ impl Telemetry for DaemonTelemetry {
             compute_p99_ns: sat(s.compute_ns[1]),
             compute_max_ns: sat(s.compute_ns[2]),
             bus_load_pct: self.bus_load_pct,
-            dropped_events: stats.dropped_events + self.dropped_samples,
+            dropped_events: stats.dropped_events,
             last_fault_cycle: if latch.is_faulted() {
                 latch.first_cycle().unwrap_or(self.last_fault_cycle)
             } else {
@@ -205,7 +332,7 @@ impl Telemetry for DaemonTelemetry {
             ..StatusSample::default()
         };
         if self.statuses.try_send(st).is_err() {
-            self.dropped_samples += 1;
+            self.counters.statuses_not_queued.fetch_add(1, Relaxed);
         }
         if self.tx.try_send(*s).is_err() {
             self.snapshot.dropped_status += 1;
@@ -215,25 +342,21 @@ impl Telemetry for DaemonTelemetry {
 
 /// The shared-memory publisher thread: creates the iceoryx2 ports on itself (they are
 /// not `Send`), reports readiness, then publishes whatever the real-time thread sends
-/// until both channels close.
+/// until both channels close. It fills each status sample's telemetry counters, updates
+/// `counters` after every sample and, once a second, removes readers that died.
 pub fn spawn_publisher(
-    estimate: (String, String),
-    status: (String, String),
+    estimate_service: String,
+    status_service: String,
     estimates: Receiver<EstimateSample>,
     statuses: Receiver<StatusSample>,
+    counters: Arc<TelemetryCounters>,
 ) -> anyhow::Result<std::thread::JoinHandle<()>> {
     let (ready_tx, ready_rx) = crossbeam_channel::bounded::<Result<(), String>>(1);
     let h = std::thread::Builder::new()
         .name("rtobd-ipc".into())
         .spawn(move || {
-            let est = EstimatePublisher::new(ServiceNames {
-                data: &estimate.0,
-                event: &estimate.1,
-            });
-            let st = StatusPublisher::new(ServiceNames {
-                data: &status.0,
-                event: &status.1,
-            });
+            let est = EstimatePublisher::new(&estimate_service);
+            let st = StatusPublisher::new(&status_service);
             let (mut est, mut st) = match (est, st) {
                 (Ok(a), Ok(b)) => (a, b),
                 (Err(e), _) | (_, Err(e)) => {
@@ -242,16 +365,39 @@ pub fn spawn_publisher(
                 }
             };
             let _ = ready_tx.send(Ok(()));
-            loop {
+            let mut last_cleanup = Instant::now();
+            // Until both channels are closed and drained: the samples queued when the
+            // loop stops still go out.
+            let (never_est, never_st) = (
+                crossbeam_channel::never::<EstimateSample>(),
+                crossbeam_channel::never::<StatusSample>(),
+            );
+            let (mut est_open, mut st_open) = (true, true);
+            while est_open || st_open {
                 crossbeam_channel::select! {
-                    recv(estimates) -> m => match m {
+                    recv(if est_open { &estimates } else { &never_est }) -> m => match m {
                         Ok(s) => { let _ = est.publish(&s); }
-                        Err(_) => break,
+                        Err(_) => est_open = false,
                     },
-                    recv(statuses) -> m => match m {
-                        Ok(s) => { let _ = st.publish(&s); }
-                        Err(_) => break,
+                    recv(if st_open { &statuses } else { &never_st }) -> m => match m {
+                        Ok(mut s) => {
+                            let d = counters.read();
+                            s.estimates_not_queued = d.estimates_not_queued;
+                            s.statuses_not_queued = d.statuses_not_queued;
+                            s.publish_failures = d.publish_failures;
+                            s.notify_failures = d.notify_failures;
+                            s.reader_misses = d.reader_misses;
+                            s.estimate_readers = d.estimate_readers.min(u64::from(u32::MAX)) as u32;
+                            let _ = st.publish(&s);
+                        }
+                        Err(_) => st_open = false,
                     },
+                }
+                counters.store_published(&est, &st);
+                if last_cleanup.elapsed() >= Duration::from_secs(1) {
+                    last_cleanup = Instant::now();
+                    let removed = est.remove_dead_readers();
+                    counters.dead_readers_removed.fetch_add(removed, Relaxed);
                 }
             }
         })?;
@@ -262,29 +408,37 @@ pub fn spawn_publisher(
     }
 }
 
+/// Capacity of the real-time thread's queue to the publisher thread: half a second of
+/// samples (at least 256), so the publisher thread may be descheduled that long before
+/// a sample is lost.
+pub fn estimate_queue_capacity(loop_rate_hz: u32) -> usize {
+    (loop_rate_hz as usize / 2).max(256)
+}
+
 /// The daemon's telemetry for `cfg`: the shared-memory publisher thread (ports created and
 /// checked now, before anything is powered) and the real-time side feeding it, which also
-/// sends status snapshots to `status`.
+/// sends status snapshots to `status`. Both count their losses in `counters`.
 pub fn start_telemetry(
     cfg: &crate::config::Config,
     status: Sender<StatusSnapshot>,
+    counters: Arc<TelemetryCounters>,
 ) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
-    let (est_tx, est_rx) = crossbeam_channel::bounded(256);
+    let (est_tx, est_rx) =
+        crossbeam_channel::bounded(estimate_queue_capacity(cfg.daemon.loop_rate_hz));
     let (st_tx, st_rx) = crossbeam_channel::bounded(16);
     let ipc = &cfg.ipc;
     let publisher = spawn_publisher(
-        (ipc.estimate_service.clone(), ipc.event_service.clone()),
-        (
-            ipc.status_service.clone(),
-            format!("{}/event", ipc.status_service),
-        ),
+        ipc.estimate_service.clone(),
+        ipc.status_service.clone(),
         est_rx,
         st_rx,
+        counters.clone(),
     )?;
     let telemetry = DaemonTelemetry::new(
         status,
         est_tx,
         st_tx,
+        counters,
         cfg.axes.len(),
         (cfg.bus_load.utilisation * 100.0) as f32,
     );

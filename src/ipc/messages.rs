@@ -22,7 +22,7 @@ pub use rtobd_core::wire::MAX_AXES;
 pub const ESTIMATE_LAYOUT_VERSION: u32 = 2;
 
 /// Value of [`StatusSample::layout_version`] for the layout documented here.
-pub const STATUS_LAYOUT_VERSION: u32 = 1;
+pub const STATUS_LAYOUT_VERSION: u32 = 2;
 
 pub use rtobd_core::wire::{fault, Mode};
 
@@ -124,7 +124,7 @@ impl EstimateSample {
 /// Value of [`StatusSample::last_fault_cycle`] when no fault has happened.
 pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 
-/// Daemon health, published at 10 Hz. 96 bytes, align 8.
+/// Daemon health, published at 10 Hz. 144 bytes, align 8.
 ///
 /// Percentiles and maxima cover the window since the previous status sample; counters
 /// are totals since the daemon started.
@@ -147,13 +147,22 @@ pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 /// | 68 | 4 | `compute_p99_ns: u32` |
 /// | 72 | 4 | `compute_max_ns: u32` |
 /// | 76 | 4 | `bus_load_pct: f32` (CAN bus load, %) |
-/// | 80 | 8 | `dropped_events: u64` (events the daemon had to drop: failed publishes, full log queue) |
+/// | 80 | 8 | `dropped_events: u64` (loop events, e.g. log lines, the main thread could not take) |
 /// | 88 | 8 | `last_fault_cycle: u64` (cycle of the latest fault, [`NO_FAULT_CYCLE`] if none) |
+/// | 96 | 8 | `estimates_not_queued: u64` (estimate samples the publisher thread could not take) |
+/// | 104 | 8 | `statuses_not_queued: u64` (status samples the publisher thread could not take) |
+/// | 112 | 8 | `publish_failures: u64` (samples of either topic lost in iceoryx2: loan or send failed) |
+/// | 120 | 8 | `notify_failures: u64` (wake-ups that failed; the samples were delivered) |
+/// | 128 | 8 | `reader_misses: u64` (estimate samples a reader's full buffer refused, summed over readers) |
+/// | 136 | 4 | `estimate_readers: u32` (estimate readers connected) |
+/// | 140 | 4 | `reserved: u32` (0) |
 ///
-/// Nanosecond durations are `u32` (saturating at 4.29 s, far beyond any deadline).
+/// The counters from `estimates_not_queued` on are the publisher thread's view as of the
+/// status sample before this one (it publishes this one). Nanosecond durations are `u32`
+/// (saturating at 4.29 s, far beyond any deadline).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtobd::StatusSample.v1")]
+#[type_name("rtobd::StatusSample.v2")]
 pub struct StatusSample {
     /// [`STATUS_LAYOUT_VERSION`].
     pub layout_version: u32,
@@ -187,10 +196,25 @@ pub struct StatusSample {
     pub compute_max_ns: u32,
     /// CAN bus load (%).
     pub bus_load_pct: f32,
-    /// Events the daemon had to drop since start.
+    /// Loop events (log lines, command replies) the main thread could not take.
     pub dropped_events: u64,
     /// Cycle of the latest fault, [`NO_FAULT_CYCLE`] if none.
     pub last_fault_cycle: u64,
+    /// Estimate samples lost because the publisher thread's queue was full.
+    pub estimates_not_queued: u64,
+    /// Status samples lost because the publisher thread's queue was full.
+    pub statuses_not_queued: u64,
+    /// Samples of either topic lost inside iceoryx2 (loan or send failed).
+    pub publish_failures: u64,
+    /// Reader wake-ups that failed (the samples themselves were delivered).
+    pub notify_failures: u64,
+    /// Estimate samples that a connected reader missed because its buffer was full,
+    /// summed over readers.
+    pub reader_misses: u64,
+    /// Estimate readers connected.
+    pub estimate_readers: u32,
+    /// Always 0.
+    pub reserved: u32,
 }
 
 impl Default for StatusSample {
@@ -214,6 +238,13 @@ impl Default for StatusSample {
             bus_load_pct: 0.0,
             dropped_events: 0,
             last_fault_cycle: NO_FAULT_CYCLE,
+            estimates_not_queued: 0,
+            statuses_not_queued: 0,
+            publish_failures: 0,
+            notify_failures: 0,
+            reader_misses: 0,
+            estimate_readers: 0,
+            reserved: 0,
         }
     }
 }
@@ -254,7 +285,7 @@ mod tests {
         assert_eq!(offset_of!(EstimateSample, axes), 32);
         assert_eq!(size_of::<[AxisEstimate; MAX_AXES]>(), 1024);
 
-        assert_eq!(size_of::<StatusSample>(), 96);
+        assert_eq!(size_of::<StatusSample>(), 144);
         assert_eq!(align_of::<StatusSample>(), 8);
         assert_eq!(offset_of!(StatusSample, layout_version), 0);
         assert_eq!(offset_of!(StatusSample, mode), 4);
@@ -274,6 +305,13 @@ mod tests {
         assert_eq!(offset_of!(StatusSample, bus_load_pct), 76);
         assert_eq!(offset_of!(StatusSample, dropped_events), 80);
         assert_eq!(offset_of!(StatusSample, last_fault_cycle), 88);
+        assert_eq!(offset_of!(StatusSample, estimates_not_queued), 96);
+        assert_eq!(offset_of!(StatusSample, statuses_not_queued), 104);
+        assert_eq!(offset_of!(StatusSample, publish_failures), 112);
+        assert_eq!(offset_of!(StatusSample, notify_failures), 120);
+        assert_eq!(offset_of!(StatusSample, reader_misses), 128);
+        assert_eq!(offset_of!(StatusSample, estimate_readers), 136);
+        assert_eq!(offset_of!(StatusSample, reserved), 140);
     }
 
     #[test]

@@ -4,15 +4,22 @@
 //!
 //! Each topic is a pair of iceoryx2 services with the same configuration on both sides:
 //!
-//! | topic | payload | publish-subscribe service | event service | subscriber buffer |
+//! | topic | payload | publish-subscribe service | event service | reader buffer |
 //! |---|---|---|---|---|
-//! | estimates | [`EstimateSample`] (1056 B) | `rtobd/estimate` | `rtobd/estimate/event` | 32 samples |
-//! | status | [`StatusSample`] (96 B) | `rtobd/status` | `rtobd/status/event` | 4 samples |
+//! | estimates | [`EstimateSample`] (1056 B) | `rtobd/estimate` | `rtobd/estimate/event` | 512 samples |
+//! | status | [`StatusSample`] (144 B) | `rtobd/status` | `rtobd/status/event` | 16 samples |
+//!
+//! The event service's name is always the data service's name plus `/event`
+//! ([`event_service_name`]): one rule, so a publisher and its readers cannot disagree on
+//! where the wake-ups go.
 //!
 //! Both publish-subscribe services have history 0 (a new reader sees only new samples),
-//! safe overflow (a full reader buffer drops the reader's *oldest* sample, never blocks or
-//! fails the publisher), at most one publisher and [`MAX_READERS`] readers. After every
-//! sample the publisher notifies the event service, so readers can block in
+//! at most one publisher and [`MAX_READERS`] readers, and no safe overflow: a reader whose
+//! buffer is full misses the *new* sample, and the publisher, which never blocks or
+//! retries (`DiscardData`), counts that miss ([`PublishStats::reader_misses`]). The reader
+//! sees the gap in the cycle counter. The estimate buffer holds 128 ms at 4 kHz, so a
+//! reader has to stall that long before it loses anything. After every sample the
+//! publisher notifies the event service, so readers block in
 //! [`EstimateSubscriber::wait`] instead of polling.
 //!
 //! Whoever starts first creates the services, so every side (this module, the Python
@@ -48,46 +55,36 @@ use iceoryx2::prelude::*;
 /// Most readers (subscribers and listeners) one topic accepts at once.
 pub const MAX_READERS: usize = 8;
 
-/// The names of one topic's two iceoryx2 services.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ServiceNames<'a> {
-    /// Publish-subscribe service carrying the samples.
-    pub data: &'a str,
-    /// Event service the publisher notifies after each sample.
-    pub event: &'a str,
+/// The daemon's default estimate service.
+pub const ESTIMATE_SERVICE: &str = "rtobd/estimate";
+
+/// The daemon's default status service.
+pub const STATUS_SERVICE: &str = "rtobd/status";
+
+/// The event service that carries the wake-ups of publish-subscribe service `data`.
+pub fn event_service_name(data: &str) -> String {
+    format!("{data}/event")
 }
-
-/// The daemon's estimate services.
-pub const ESTIMATE_SERVICES: ServiceNames<'static> = ServiceNames {
-    data: "rtobd/estimate",
-    event: "rtobd/estimate/event",
-};
-
-/// The daemon's status services.
-pub const STATUS_SERVICES: ServiceNames<'static> = ServiceNames {
-    data: "rtobd/status",
-    event: "rtobd/status/event",
-};
 
 /// A payload type published by rtobd, with the service settings every side must agree on.
 pub trait Topic: ZeroCopySend + Copy + Debug + 'static {
-    /// Default service names.
-    const SERVICES: ServiceNames<'static>;
-    /// Samples a reader can queue before the oldest is overwritten.
+    /// Default publish-subscribe service name.
+    const SERVICE: &'static str;
+    /// Samples a reader can queue; when they are all unread, new samples miss this reader.
     const SUBSCRIBER_BUFFER: usize;
     /// Short name for logs ("estimate", "status").
     const NAME: &'static str;
 }
 
 impl Topic for EstimateSample {
-    const SERVICES: ServiceNames<'static> = ESTIMATE_SERVICES;
-    const SUBSCRIBER_BUFFER: usize = 32;
+    const SERVICE: &'static str = ESTIMATE_SERVICE;
+    const SUBSCRIBER_BUFFER: usize = 512;
     const NAME: &'static str = "estimate";
 }
 
 impl Topic for StatusSample {
-    const SERVICES: ServiceNames<'static> = STATUS_SERVICES;
-    const SUBSCRIBER_BUFFER: usize = 4;
+    const SERVICE: &'static str = STATUS_SERVICE;
+    const SUBSCRIBER_BUFFER: usize = 16;
     const NAME: &'static str = "status";
 }
 
@@ -132,7 +129,7 @@ fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     })
 }
 
-type DataService<T> =
+pub(crate) type DataService<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
@@ -149,7 +146,7 @@ fn open_data_service<T: Topic>(
         .history_size(0)
         .subscriber_max_buffer_size(T::SUBSCRIBER_BUFFER)
         .subscriber_max_borrowed_samples(2)
-        .enable_safe_overflow(true)
+        .enable_safe_overflow(false)
         .open_or_create()
         .map_err(|e| IpcError::Service {
             name: name.to_string(),

@@ -1,8 +1,8 @@
 //! Publishing side, used by the daemon's real-time thread.
 
 use super::{
-    create_node, open_data_service, open_event_service, EstimateSample, IpcError, ServiceNames,
-    StatusSample, Topic,
+    create_node, event_service_name, open_data_service, open_event_service, DataService,
+    EstimateSample, IpcError, StatusSample, Topic,
 };
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -28,18 +28,23 @@ pub struct PublishStats {
     pub published: u64,
     /// Sum over calls of the number of subscribers that received the sample.
     pub deliveries: u64,
-    /// Calls that failed to loan a sample.
+    /// Calls that failed to loan a sample (the sample reached no reader).
     pub loan_failures: u64,
-    /// Calls that failed to send the loaned sample.
+    /// Calls that failed to send the loaned sample (it reached no reader, or only some).
     pub send_failures: u64,
     /// Calls whose wake-up notification failed.
     pub notify_failures: u64,
+    /// Sum over calls of the connected readers the sample did not reach: their buffer was
+    /// full (a reader that stalled or stopped). Only that reader loses the sample.
+    pub reader_misses: u64,
+    /// Readers (subscribers) connected at the latest call.
+    pub readers: u32,
 }
 
 impl PublishStats {
-    /// All failures together (what the status sample reports as dropped events).
-    pub fn failures(&self) -> u64 {
-        self.loan_failures + self.send_failures + self.notify_failures
+    /// Samples that reached no reader because publishing failed.
+    pub fn lost(&self) -> u64 {
+        self.loan_failures + self.send_failures
     }
 }
 
@@ -53,8 +58,9 @@ pub struct SamplePublisher<T: Topic> {
     // Ports before the node: fields drop in order, and ports must go before their node.
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    data: DataService<T>,
     stats: PublishStats,
-    _node: Node<ipc::Service>,
+    node: Node<ipc::Service>,
 }
 
 /// Publisher of per-cycle estimates.
@@ -64,53 +70,55 @@ pub type EstimatePublisher = SamplePublisher<EstimateSample>;
 pub type StatusPublisher = SamplePublisher<StatusSample>;
 
 impl<T: Topic> SamplePublisher<T> {
-    /// Creates the node, opens or creates both services of `names` with the topic's
-    /// settings (history 0, safe overflow, small reader buffers) and creates the ports.
+    /// Creates the node, opens or creates the publish-subscribe service `service` and its
+    /// event service ([`event_service_name`]) with the topic's settings and creates the
+    /// ports.
     ///
     /// Not real-time: allocates, creates shared memory and files. Fails if the services
     /// exist with other settings or another payload layout, or already have a publisher.
-    pub fn new(names: ServiceNames<'_>) -> Result<Self, IpcError> {
+    pub fn new(service: &str) -> Result<Self, IpcError> {
         let node = create_node("rtobd")?;
-        let data = open_data_service::<T>(&node, names.data)?;
-        let event = open_event_service(&node, names.event)?;
+        let data = open_data_service::<T>(&node, service)?;
+        let event_name = event_service_name(service);
+        let event = open_event_service(&node, &event_name)?;
         let publisher = data
             .publisher_builder()
             .max_loaned_samples(1)
-            // Only matters without safe overflow (which the service verification
-            // rules out); never retry, never block.
+            // A full reader buffer skips that reader: never retry, never block.
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| IpcError::Port {
-                name: names.data.to_string(),
+                name: service.to_string(),
                 reason: format!("publisher: {e:?}"),
             })?;
         let notifier = event
             .notifier_builder()
             .create()
             .map_err(|e| IpcError::Port {
-                name: names.event.to_string(),
+                name: event_name.clone(),
                 reason: format!("notifier: {e:?}"),
             })?;
         Ok(Self {
             publisher,
             notifier,
+            data,
             stats: PublishStats::default(),
-            _node: node,
+            node,
         })
     }
 
-    /// Creates the publisher on the topic's default services ([`Topic::SERVICES`]).
-    pub fn with_default_names() -> Result<Self, IpcError> {
-        Self::new(T::SERVICES)
+    /// Creates the publisher on the topic's default service ([`Topic::SERVICE`]).
+    pub fn with_default_name() -> Result<Self, IpcError> {
+        Self::new(T::SERVICE)
     }
 
     /// **Real-time safe.** Copies `sample` into a loaned shared-memory slot, delivers it to
     /// every subscriber and, if anyone received it, notifies the event service.
     ///
-    /// Never blocks: a full reader buffer overwrites that reader's oldest sample, a dead
-    /// reader is skipped. Returns the number of subscribers reached; a failure is counted
-    /// in [`stats`](Self::stats) and returned, never panics. Callers in the real-time loop
-    /// may ignore the result.
+    /// Never blocks: a reader whose buffer is full misses this sample (counted in
+    /// [`PublishStats::reader_misses`]), a dead reader is skipped. Returns the number of
+    /// subscribers reached; a failure is counted in [`stats`](Self::stats) and returned,
+    /// never panics. Callers in the real-time loop may ignore the result.
     ///
     /// What it costs, from iceoryx2 0.10's implementation (pinned by tests):
     /// - one small heap allocation, freed before it returns (iceoryx2 keeps each loaned
@@ -138,11 +146,25 @@ impl<T: Topic> SamplePublisher<T> {
             }
         };
         self.stats.deliveries += reached as u64;
+        // The service's reader count is a read of shared memory. A reader that connected
+        // since the last call is reached from this call on (`send` updates connections
+        // first), so a difference is a reader that could not take the sample.
+        let readers = self.data.dynamic_config().number_of_subscribers();
+        self.stats.readers = readers.min(u32::MAX as usize) as u32;
+        self.stats.reader_misses += readers.saturating_sub(reached) as u64;
         if reached > 0 && self.notifier.notify().is_err() {
             self.stats.notify_failures += 1;
             return Err(PublishFailure::Notify);
         }
         Ok(reached)
+    }
+
+    /// Not real-time (scans iceoryx2's node registry, removes files): removes the
+    /// resources of processes that died without closing their ports, so a killed reader
+    /// stops counting as a reader that misses every sample. Returns how many dead nodes
+    /// were removed.
+    pub fn remove_dead_readers(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
     }
 
     /// **Real-time safe.** Counters since creation.

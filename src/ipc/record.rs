@@ -158,6 +158,12 @@ pub fn status_json_schema() -> String {
         "compute_max_ns",
         "dropped_events",
         "last_fault_cycle",
+        "estimates_not_queued",
+        "statuses_not_queued",
+        "publish_failures",
+        "notify_failures",
+        "reader_misses",
+        "estimate_readers",
     ] {
         props.insert(key.into(), integer.clone());
     }
@@ -234,6 +240,12 @@ struct StatusJson {
     bus_load_pct: f32,
     dropped_events: u64,
     last_fault_cycle: u64,
+    estimates_not_queued: u64,
+    statuses_not_queued: u64,
+    publish_failures: u64,
+    notify_failures: u64,
+    reader_misses: u64,
+    estimate_readers: u32,
 }
 
 fn mode_name(mode: u32) -> &'static str {
@@ -278,6 +290,12 @@ pub fn status_json(out: &mut Vec<u8>, s: &StatusSample) {
         bus_load_pct: s.bus_load_pct,
         dropped_events: s.dropped_events,
         last_fault_cycle: s.last_fault_cycle,
+        estimates_not_queued: s.estimates_not_queued,
+        statuses_not_queued: s.statuses_not_queued,
+        publish_failures: s.publish_failures,
+        notify_failures: s.notify_failures,
+        reader_misses: s.reader_misses,
+        estimate_readers: s.estimate_readers,
     };
     serde_json::to_writer(out, &m).expect("plain numbers and strings always serialise");
 }

@@ -1,8 +1,8 @@
 //! Reading side, for loggers, GUIs and tests (not real-time).
 
 use super::{
-    create_node, open_data_service, open_event_service, EstimateSample, IpcError, ServiceNames,
-    StatusSample, Topic,
+    create_node, event_service_name, open_data_service, open_event_service, EstimateSample,
+    IpcError, StatusSample, Topic,
 };
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
@@ -27,7 +27,8 @@ pub struct ReceiveStats {
 /// Opening creates the services if the daemon is not running yet (with the same settings
 /// the daemon asks for), so a reader may start before the publisher. It sees only samples
 /// published after it connected (history 0) and queues up to [`Topic::SUBSCRIBER_BUFFER`];
-/// beyond that the oldest queued samples are overwritten (visible as cycle gaps).
+/// while the queue is full, new samples miss it (visible as cycle gaps, and counted by the
+/// publisher).
 pub struct SampleSubscriber<T: Topic> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     listener: Listener<ipc::Service>,
@@ -42,24 +43,26 @@ pub type EstimateSubscriber = SampleSubscriber<EstimateSample>;
 pub type StatusSubscriber = SampleSubscriber<StatusSample>;
 
 impl<T: Topic> SampleSubscriber<T> {
-    /// Opens (or creates) both services of `names` and creates the subscriber and listener.
-    pub fn new(names: ServiceNames<'_>) -> Result<Self, IpcError> {
+    /// Opens (or creates) the publish-subscribe service `service` and its event service
+    /// ([`event_service_name`]) and creates the subscriber and listener.
+    pub fn new(service: &str) -> Result<Self, IpcError> {
         let node = create_node("rtobd-reader")?;
-        let data = open_data_service::<T>(&node, names.data)?;
-        let event = open_event_service(&node, names.event)?;
+        let data = open_data_service::<T>(&node, service)?;
+        let event_name = event_service_name(service);
+        let event = open_event_service(&node, &event_name)?;
         let subscriber = data
             .subscriber_builder()
             .buffer_size(T::SUBSCRIBER_BUFFER)
             .create()
             .map_err(|e| IpcError::Port {
-                name: names.data.to_string(),
+                name: service.to_string(),
                 reason: format!("subscriber: {e:?}"),
             })?;
         let listener = event
             .listener_builder()
             .create()
             .map_err(|e| IpcError::Port {
-                name: names.event.to_string(),
+                name: event_name.clone(),
                 reason: format!("listener: {e:?}"),
             })?;
         Ok(Self {
@@ -70,9 +73,9 @@ impl<T: Topic> SampleSubscriber<T> {
         })
     }
 
-    /// Opens the topic's default services ([`Topic::SERVICES`]).
-    pub fn with_default_names() -> Result<Self, IpcError> {
-        Self::new(T::SERVICES)
+    /// Opens the topic's default service ([`Topic::SERVICE`]).
+    pub fn with_default_name() -> Result<Self, IpcError> {
+        Self::new(T::SERVICE)
     }
 
     /// The oldest queued sample, or `None` when nothing is queued. Never blocks.

@@ -49,28 +49,22 @@ unsafe impl GlobalAlloc for CountingAllocator {
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
-/// Owned service names unique to this process and call.
+/// A service name unique to this process and call.
 struct TestNames {
     data: String,
-    event: String,
 }
 
 impl TestNames {
     fn new(tag: &str) -> Self {
         static COUNTER: AtomicU32 = AtomicU32::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let base = format!("rtobd-test/{}/{n}/{tag}", std::process::id());
         Self {
-            event: format!("{base}/event"),
-            data: base,
+            data: format!("rtobd-test/{}/{n}/{tag}", std::process::id()),
         }
     }
 
-    fn names(&self) -> ServiceNames<'_> {
-        ServiceNames {
-            data: &self.data,
-            event: &self.event,
-        }
+    fn names(&self) -> &str {
+        &self.data
     }
 }
 
@@ -128,7 +122,8 @@ fn publish_subscribe_round_trip_preserves_values_and_order() {
     assert!(received.windows(2).all(|w| w[1].cycle == w[0].cycle + 1));
     assert_eq!(publisher.stats().published, 200);
     assert_eq!(publisher.stats().deliveries, 200);
-    assert_eq!(publisher.stats().failures(), 0);
+    assert_eq!(publisher.stats().lost(), 0);
+    assert_eq!(publisher.stats().reader_misses, 0);
     assert_eq!(subscriber.stats().received, 200);
 }
 
@@ -146,6 +141,9 @@ fn status_round_trip() {
         wakeup_latency_max_ns: 81_000,
         bus_load_pct: 41.5,
         last_fault_cycle: 123_000,
+        estimates_not_queued: 7,
+        reader_misses: 11,
+        estimate_readers: 2,
         ..StatusSample::default()
     };
     publisher.publish(&status).unwrap();
@@ -158,28 +156,38 @@ fn a_subscriber_that_never_reads_neither_blocks_nor_fails_the_publisher() {
     let mut publisher = EstimatePublisher::new(names.names()).unwrap();
     let mut lazy = EstimateSubscriber::new(names.names()).unwrap();
 
+    let buffer = <EstimateSample as Topic>::SUBSCRIBER_BUFFER as u64;
     let start = Instant::now();
     for cycle in 0..10_000u64 {
+        // Reached while the reader's buffer has room, then not.
+        let reached = usize::from(cycle < buffer);
         assert_eq!(
             publisher.publish(&counting_sample(cycle, 8)),
-            Ok(1),
+            Ok(reached),
             "cycle {cycle}"
         );
     }
     let elapsed = start.elapsed();
-    assert_eq!(publisher.stats().failures(), 0);
+    let stats = publisher.stats();
+    assert_eq!((stats.lost(), stats.notify_failures), (0, 0));
+    // Every sample after the reader's buffer filled missed it, and each miss is counted.
+    assert_eq!(stats.reader_misses, 10_000 - buffer);
+    assert_eq!(stats.deliveries, buffer);
+    assert_eq!(stats.readers, 1);
     // Generous bound (debug build, shared CI core): 10 000 blocking sends would take far
     // longer than this if the publisher waited for the reader.
     assert!(elapsed < Duration::from_secs(5), "took {elapsed:?}");
 
-    // Safe overflow: the reader keeps only its newest SUBSCRIBER_BUFFER samples.
+    // The reader keeps the first SUBSCRIBER_BUFFER samples; its cycle counter shows the
+    // gap after them.
     let mut kept = Vec::new();
     while let Some(s) = lazy.receive() {
         kept.push(s.cycle);
     }
-    let buffer = <EstimateSample as Topic>::SUBSCRIBER_BUFFER as u64;
-    let expected: Vec<u64> = (10_000 - buffer..10_000).collect();
+    let expected: Vec<u64> = (0..buffer).collect();
     assert_eq!(kept, expected);
+    publisher.publish(&counting_sample(10_000, 8)).unwrap();
+    assert_eq!(lazy.receive().map(|s| s.cycle), Some(10_000));
 }
 
 /// iceoryx2 0.10's `loan_uninit` puts each loaned sample's bookkeeping in an `Rc`: one
@@ -193,7 +201,8 @@ fn steady_state_publish_allocates_at_most_one_block_and_frees_it() {
     let mut subscriber = EstimateSubscriber::new(names.names()).unwrap();
     // The first publish after a reader connects sets up the connection (allocates).
     publisher.publish(&counting_sample(0, 8)).unwrap();
-    let calls = 999u64;
+    // Fewer calls than the reader buffers, so every one reaches it.
+    let calls = <EstimateSample as Topic>::SUBSCRIBER_BUFFER as u64 - 2;
     let (a0, d0) = allocations_on_this_thread();
     for cycle in 1..=calls {
         assert_eq!(publisher.publish(&counting_sample(cycle, 8)), Ok(1));
@@ -219,14 +228,10 @@ fn wait_blocks_until_the_publisher_notifies() {
     assert!(t.elapsed() >= Duration::from_millis(40));
 
     // The publisher lives on its own thread (iceoryx2 ports are !Send: created there).
-    let (data, event) = (names.data.clone(), names.event.clone());
+    let data = names.data.clone();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let handle = std::thread::spawn(move || {
-        let mut p = EstimatePublisher::new(ServiceNames {
-            data: &data,
-            event: &event,
-        })
-        .unwrap();
+        let mut p = EstimatePublisher::new(&data).unwrap();
         ready_tx.send(()).unwrap();
         std::thread::sleep(Duration::from_millis(100));
         p.publish(&counting_sample(42, 1)).unwrap()
@@ -256,10 +261,7 @@ fn readers_with_another_layout_or_settings_are_refused() {
         Err(IpcError::Port { .. }) | Err(IpcError::Service { .. })
     ));
     assert!(matches!(
-        EstimatePublisher::new(ServiceNames {
-            data: "",
-            event: "x"
-        }),
+        EstimatePublisher::new(""),
         Err(IpcError::InvalidServiceName { .. })
     ));
 }
@@ -275,12 +277,7 @@ fn child_subscriber_process_helper() {
     let Ok(data) = std::env::var(CHILD_ENV) else {
         return;
     };
-    let event = format!("{data}/event");
-    let mut s = EstimateSubscriber::new(ServiceNames {
-        data: &data,
-        event: &event,
-    })
-    .unwrap();
+    let mut s = EstimateSubscriber::new(&data).unwrap();
     println!("CHILD-READY");
     use std::io::Write;
     std::io::stdout().flush().unwrap();
@@ -349,7 +346,20 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
         );
         cycle += 1;
     }
-    assert_eq!(publisher.stats().failures(), 0);
+    let stats = publisher.stats();
+    assert_eq!((stats.lost(), stats.notify_failures), (0, 0));
+    // The dead reader still counts (its full buffer misses every sample) until its
+    // resources are removed; then it no longer costs a miss.
+    assert_eq!(stats.readers, 1);
+    assert!(stats.reader_misses > 0);
+    assert_eq!(publisher.remove_dead_readers(), 1);
+    publisher.publish(&counting_sample(cycle, 2)).unwrap();
+    cycle += 1;
+    let after = publisher.stats();
+    assert_eq!(
+        (after.readers, after.reader_misses),
+        (0, stats.reader_misses)
+    );
     // A new reader still gets fresh data.
     let mut fresh = EstimateSubscriber::new(names.names()).unwrap();
     publisher.publish(&counting_sample(cycle, 2)).unwrap();

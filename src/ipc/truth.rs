@@ -62,15 +62,12 @@ impl Default for TruthSample {
     }
 }
 
-/// Default truth services.
-pub const TRUTH_SERVICES: super::ServiceNames<'static> = super::ServiceNames {
-    data: "vcan-sim/truth",
-    event: "vcan-sim/truth/event",
-};
+/// Default truth service.
+pub const TRUTH_SERVICE: &str = "vcan-sim/truth";
 
 impl super::Topic for TruthSample {
-    const SERVICES: super::ServiceNames<'static> = TRUTH_SERVICES;
-    const SUBSCRIBER_BUFFER: usize = 32;
+    const SERVICE: &'static str = TRUTH_SERVICE;
+    const SUBSCRIBER_BUFFER: usize = 256;
     const NAME: &'static str = "truth";
 }
 
@@ -97,13 +94,9 @@ mod tests {
     #[test]
     fn publish_and_receive_round_trip() {
         let p = format!("rtobd-truth-test-{}", std::process::id());
-        let (d, e) = (format!("{p}/truth"), format!("{p}/truth/event"));
-        let names = super::super::ServiceNames {
-            data: &d,
-            event: &e,
-        };
-        let mut publisher = TruthPublisher::new(names).unwrap();
-        let mut subscriber = TruthSubscriber::new(names).unwrap();
+        let name = format!("{p}/truth");
+        let mut publisher = TruthPublisher::new(&name).unwrap();
+        let mut subscriber = TruthSubscriber::new(&name).unwrap();
         let mut s = TruthSample {
             drive_count: 1,
             ..Default::default()

@@ -8,7 +8,6 @@ use config::SimConfig;
 use rtobd::bus::{monotonic_now_ns, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::nmt::decode_sync;
 use rtobd::ipc::truth::{DriveTruthSample, TruthPublisher, TruthSample, MAX_TRUTH_DRIVES};
-use rtobd::ipc::ServiceNames;
 use rtobd::sim::drive::FrameQueue;
 use rtobd::sim::SimClock;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -114,12 +113,7 @@ fn main() -> anyhow::Result<()> {
     let mut truth = if cfg.truth_service.is_empty() {
         None
     } else {
-        let event = format!("{}/event", cfg.truth_service);
-        let p = TruthPublisher::new(ServiceNames {
-            data: &cfg.truth_service,
-            event: &event,
-        })
-        .map_err(|e| {
+        let p = TruthPublisher::new(&cfg.truth_service).map_err(|e| {
             anyhow::anyhow!(
                 "truth service `{}`: {e} (set truth-service = \"\" to run without)",
                 cfg.truth_service

@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot};
+use rtobd::daemon::telemetry::{start_telemetry, StatusSnapshot, TelemetryCounters};
 
 /// Set by SIGINT / SIGTERM: the procedures stop the axis at the next cycle.
 static ABORT: AtomicBool = AtomicBool::new(false);
@@ -338,7 +338,8 @@ fn on_bus<B: CanBus>(
     // Estimates and status go to shared memory as in the daemon, so `rtob-log` can
     // record a calibration run (published from their own thread, never blocking here).
     let (status_tx, _status_rx) = bounded::<StatusSnapshot>(16);
-    let (telemetry, publisher) = start_telemetry(cfg, status_tx)?;
+    let counters = std::sync::Arc::new(TelemetryCounters::default());
+    let (telemetry, publisher) = start_telemetry(cfg, status_tx, counters)?;
     let cycle = parts.build_cycle(bus, telemetry, cmd_rx, ev_tx);
     let ax = &cfg.axes[index];
     let mut axis = CycleCalibAxis::new(
