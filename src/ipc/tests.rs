@@ -348,17 +348,24 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
     }
     let stats = publisher.stats();
     assert_eq!((stats.lost(), stats.notify_failures), (0, 0));
-    // The dead reader still counts (its full buffer misses every sample) until its
-    // resources are removed; then it no longer costs a miss.
-    assert_eq!(stats.readers, 1);
-    assert!(stats.reader_misses > 0);
-    assert_eq!(publisher.remove_dead_readers(), 1);
+    // The dead reader counts as a reader whose full buffer misses every sample until its
+    // resources are removed: here, or already by iceoryx2 itself when another node was
+    // created meanwhile (the tests running in parallel create many).
+    if stats.readers == 1 {
+        assert!(stats.reader_misses > 0, "{stats:?}");
+    }
+    assert!(publisher.remove_dead_readers() <= 1);
     publisher.publish(&counting_sample(cycle, 2)).unwrap();
     cycle += 1;
     let after = publisher.stats();
+    for _ in 0..100 {
+        publisher.publish(&counting_sample(cycle, 2)).unwrap();
+        cycle += 1;
+    }
+    let later = publisher.stats();
     assert_eq!(
-        (after.readers, after.reader_misses),
-        (0, stats.reader_misses)
+        (after.readers, later.readers, later.reader_misses),
+        (0, 0, after.reader_misses)
     );
     // A new reader still gets fresh data.
     let mut fresh = EstimateSubscriber::new(names.names()).unwrap();
