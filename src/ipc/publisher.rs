@@ -35,7 +35,10 @@ pub struct PublishStats {
     /// Calls whose wake-up notification failed.
     pub notify_failures: u64,
     /// Sum over calls of the connected readers the sample did not reach: their buffer was
-    /// full (a reader that stalled or stopped). Only that reader loses the sample.
+    /// full (a reader that stalled or stopped). Only that reader loses the sample. A
+    /// reader connecting or leaving at the very instant of a call can add one miss that
+    /// it did not lose (its registration and its connection change in two steps); the
+    /// reader's own cycle counter is exact.
     pub reader_misses: u64,
     /// Readers (subscribers) connected at the latest call.
     pub readers: u32,
@@ -131,6 +134,7 @@ impl<T: Topic> SamplePublisher<T> {
     ///   one-off latency spike, not a blocking wait.
     pub fn publish(&mut self, sample: &T) -> Result<usize, PublishFailure> {
         self.stats.published += 1;
+        let readers_before = self.data.dynamic_config().number_of_subscribers();
         let slot = match self.publisher.loan_uninit() {
             Ok(slot) => slot,
             Err(_) => {
@@ -148,8 +152,14 @@ impl<T: Topic> SamplePublisher<T> {
         self.stats.deliveries += reached as u64;
         // The service's reader count is a read of shared memory. A reader that connected
         // since the last call is reached from this call on (`send` updates connections
-        // first), so a difference is a reader that could not take the sample.
-        let readers = self.data.dynamic_config().number_of_subscribers();
+        // first), so a difference is a reader that could not take the sample. A reader
+        // that leaves during the call is counted only if it is still registered after it
+        // (the smaller count), so leaving rarely counts as a miss; see PublishStats.
+        let readers = self
+            .data
+            .dynamic_config()
+            .number_of_subscribers()
+            .min(readers_before);
         self.stats.readers = readers.min(u32::MAX as usize) as u32;
         self.stats.reader_misses += readers.saturating_sub(reached) as u64;
         if reached > 0 && self.notifier.notify().is_err() {
