@@ -2,6 +2,7 @@
 //! live rate/drop line, and plots CSV recordings. Run `rtob-log --help`.
 
 use anyhow::{Context, Result};
+use rtobd::ipc::foxglove::FoxgloveBridge;
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
     fault, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber,
@@ -38,6 +39,12 @@ struct Options {
     /// (the summary is written on a clean stop only; readers recover the chunks).
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
+    /// Serve the estimates and status live to Foxglove over WebSocket, with the topics and
+    /// schemas of --mcap ("Open connection" -> Foxglove WebSocket, ws://HOST:PORT).
+    /// PORT alone listens on 127.0.0.1; give 0.0.0.0:PORT for other machines. Port 0
+    /// picks a free port (printed).
+    #[arg(long, value_name = "[HOST:]PORT", value_parser = host_port)]
+    foxglove: Option<(String, u16)>,
     /// Stop after S seconds (decimal allowed) [default: until Ctrl-C].
     #[arg(long, value_name = "S", value_parser = positive_duration)]
     duration: Option<Duration>,
@@ -58,6 +65,16 @@ struct Options {
     /// Directory for the PNG files of --plot (created if missing).
     #[arg(long, value_name = "DIR", requires = "plot")]
     out: Option<PathBuf>,
+}
+
+fn host_port(s: &str) -> Result<(String, u16), String> {
+    let (host, port) = s.rsplit_once(':').unwrap_or(("127.0.0.1", s));
+    match port.parse::<u16>() {
+        Ok(p) if !host.is_empty() => Ok((host.to_string(), p)),
+        _ => Err(format!(
+            "`{s}` is not PORT or HOST:PORT, e.g. 8765 or 0.0.0.0:8765"
+        )),
+    }
 }
 
 fn positive_duration(s: &str) -> Result<Duration, String> {
@@ -104,6 +121,7 @@ struct Recorder {
     csv: Option<Csv>,
     csv_axes: Option<usize>,
     mcap: Option<McapRecorder<BufWriter<File>>>,
+    foxglove: Option<FoxgloveBridge>,
     /// CLOCK_REALTIME - CLOCK_MONOTONIC, to stamp MCAP messages with wall-clock times.
     realtime_offset_ns: u64,
 }
@@ -134,6 +152,9 @@ impl Recorder {
         if let Some(m) = &mut self.mcap {
             m.estimate(s, t).context("writing MCAP")?;
         }
+        if let Some(f) = &mut self.foxglove {
+            f.estimate(s, t);
+        }
         Ok(())
     }
 
@@ -141,6 +162,9 @@ impl Recorder {
         let t = self.log_time(s.monotonic_ns);
         if let Some(m) = &mut self.mcap {
             m.status(s, t).context("writing MCAP")?;
+        }
+        if let Some(f) = &mut self.foxglove {
+            f.status(s, t);
         }
         Ok(())
     }
@@ -213,6 +237,17 @@ fn record(o: &Options) -> Result<()> {
         csv_axes: o.axes.map(usize::from),
         mcap: match &o.mcap {
             Some(p) => Some(McapRecorder::new(BufWriter::new(create(p)?))?),
+            None => None,
+        },
+        foxglove: match &o.foxglove {
+            Some((host, port)) => {
+                let f = FoxgloveBridge::start(host, *port)?;
+                eprintln!(
+                    "rtob-log: Foxglove WebSocket server on ws://{host}:{}",
+                    f.port()
+                );
+                Some(f)
+            }
             None => None,
         },
         realtime_offset_ns: clock_ns(libc::CLOCK_REALTIME)

@@ -33,6 +33,7 @@ mod messages;
 mod publisher;
 mod subscriber;
 
+pub mod foxglove;
 pub mod mcap;
 pub mod record;
 pub mod truth;
