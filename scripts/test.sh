@@ -19,6 +19,8 @@ RTOBD_CANOPEN_PYTHON=$(bash scripts/canopen-venv.sh)
 RTOBD_VCAN_SIM="$PWD/target/release/vcan-sim" RTOBD_BIN="$PWD/target/release/rtobd" \
     RTOBCTL_BIN="$PWD/target/release/rtobctl" RTOBD_CANOPEN_PYTHON="$RTOBD_CANOPEN_PYTHON" \
     bash scripts/vcan-run.sh "$vcan_test" --test-threads=1
+echo "== shared memory across processes and languages: Python reader, rtob-log CSV/MCAP, mcap package check"
+VENV="$HOME/.cache/rtobd-ipc-venv" bash examples/python/run_e2e.sh
 echo "== systemd unit: systemd-analyze verify"
 if command -v systemd-analyze >/dev/null; then
     unit_dir=$(mktemp -d)

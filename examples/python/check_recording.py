@@ -34,7 +34,7 @@ def check_mcap(path: str, min_estimates: int) -> list:
             body = json.loads(message.data)
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/rtobd/estimate":
-                assert body["layout_version"] == 1
+                assert body["layout_version"] == 2, body["layout_version"]
                 assert len(body["axes"]) >= 1
                 assert set(body["axes"][0]) >= {"rtob_nm", "dob_nm", "position_rad"}
                 cycles.append(body["cycle"])

@@ -34,7 +34,6 @@ mod publisher;
 mod subscriber;
 
 pub mod foxglove;
-pub mod mcap;
 pub mod record;
 pub mod truth;
 

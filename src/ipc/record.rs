@@ -1,12 +1,11 @@
 //! Recording of received samples: CSV and MCAP writers, CSV reading and plotting, and
 //! drop accounting. Used by `rtob-log`; I/O, never on the real-time path.
 
-use super::mcap;
 use super::{fault, AxisEstimate, EstimateSample, Mode, StatusSample, MAX_AXES};
 use serde::Serialize;
 use serde_json::json;
 use std::fmt::Write as _;
-use std::io::{self, Write};
+use std::io::{self, Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// Per-axis CSV column suffixes, in [`AxisEstimate`] field order (units in the names).
@@ -300,9 +299,12 @@ pub fn status_json(out: &mut Vec<u8>, s: &StatusSample) {
     serde_json::to_writer(out, &m).expect("plain numbers and strings always serialise");
 }
 
-/// Writes estimates and status to MCAP: one `jsonschema` schema and one `json` channel
-/// per topic ([`ESTIMATE_TOPIC`], [`STATUS_TOPIC`]).
-pub struct McapRecorder<W: Write> {
+/// Writes estimates and status to MCAP with the `mcap` crate: one `jsonschema` schema and
+/// one `json` channel per topic ([`ESTIMATE_TOPIC`], [`STATUS_TOPIC`]), uncompressed
+/// chunks with message and chunk indexes, CRCs and statistics. [`flush`](Self::flush)
+/// closes the current chunk, so a killed writer loses at most what came after the last
+/// flush.
+pub struct McapRecorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
     estimate_channel: u16,
     status_channel: u16,
@@ -311,23 +313,41 @@ pub struct McapRecorder<W: Write> {
     json: Vec<u8>,
 }
 
-impl<W: Write> McapRecorder<W> {
+fn mcap_error(e: mcap::McapError) -> io::Error {
+    io::Error::other(e)
+}
+
+impl<W: Write + Seek> McapRecorder<W> {
     /// Writes the MCAP header, schemas and channels.
     pub fn new(out: W) -> io::Result<Self> {
         let library = concat!("rtobd rtob-log ", env!("CARGO_PKG_VERSION"));
-        let mut writer = mcap::Writer::new(out, "", library)?;
-        let es = writer.add_schema(
-            "rtobd.EstimateSample",
-            "jsonschema",
-            estimate_json_schema().as_bytes(),
-        )?;
-        let ss = writer.add_schema(
-            "rtobd.StatusSample",
-            "jsonschema",
-            status_json_schema().as_bytes(),
-        )?;
-        let estimate_channel = writer.add_channel(es, ESTIMATE_TOPIC, "json", &[])?;
-        let status_channel = writer.add_channel(ss, STATUS_TOPIC, "json", &[])?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .library(library)
+            .create(out)
+            .map_err(mcap_error)?;
+        let es = writer
+            .add_schema(
+                "rtobd.EstimateSample",
+                "jsonschema",
+                estimate_json_schema().as_bytes(),
+            )
+            .map_err(mcap_error)?;
+        let ss = writer
+            .add_schema(
+                "rtobd.StatusSample",
+                "jsonschema",
+                status_json_schema().as_bytes(),
+            )
+            .map_err(mcap_error)?;
+        let none = std::collections::BTreeMap::new();
+        let estimate_channel = writer
+            .add_channel(es, ESTIMATE_TOPIC, "json", &none)
+            .map_err(mcap_error)?;
+        let status_channel = writer
+            .add_channel(ss, STATUS_TOPIC, "json", &none)
+            .map_err(mcap_error)?;
         Ok(Self {
             writer,
             estimate_channel,
@@ -338,14 +358,25 @@ impl<W: Write> McapRecorder<W> {
         })
     }
 
+    fn write(&mut self, channel_id: u16, sequence: u32, time_ns: u64) -> io::Result<()> {
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence,
+            log_time: time_ns,
+            publish_time: time_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, &self.json)
+            .map_err(mcap_error)
+    }
+
     /// Records an estimate with log and publish time `time_ns` (ns since the epoch).
     pub fn estimate(&mut self, s: &EstimateSample, time_ns: u64) -> io::Result<()> {
         self.json.clear();
         estimate_json(&mut self.json, s);
         let seq = self.estimate_seq;
         self.estimate_seq = seq.wrapping_add(1);
-        self.writer
-            .write_message(self.estimate_channel, seq, time_ns, time_ns, &self.json)
+        self.write(self.estimate_channel, seq, time_ns)
     }
 
     /// Records a status sample with log and publish time `time_ns` (ns since the epoch).
@@ -354,18 +385,18 @@ impl<W: Write> McapRecorder<W> {
         status_json(&mut self.json, s);
         let seq = self.status_seq;
         self.status_seq = seq.wrapping_add(1);
-        self.writer
-            .write_message(self.status_channel, seq, time_ns, time_ns, &self.json)
+        self.write(self.status_channel, seq, time_ns)
     }
 
-    /// Flushes the underlying writer.
+    /// Closes the current chunk and flushes the underlying writer.
     pub fn flush(&mut self) -> io::Result<()> {
-        self.writer.flush()
+        self.writer.flush().map_err(mcap_error)
     }
 
     /// Writes the summary and footer; returns the underlying writer.
-    pub fn finish(self) -> io::Result<W> {
-        self.writer.finish()
+    pub fn finish(mut self) -> io::Result<W> {
+        self.writer.finish().map_err(mcap_error)?;
+        Ok(self.writer.into_inner())
     }
 }
 

@@ -416,8 +416,8 @@ fn csv_rows_round_trip_through_the_reader() {
 }
 
 #[test]
-fn mcap_recording_parses_back_with_the_minimal_reader() {
-    let mut rec = McapRecorder::new(Vec::new()).unwrap();
+fn mcap_recording_reads_back_with_the_mcap_crate() {
+    let mut rec = McapRecorder::new(std::io::Cursor::new(Vec::new())).unwrap();
     let t0 = 1_700_000_000_000_000_000u64;
     for cycle in 0..250u64 {
         let mut s = counting_sample(cycle, 2);
@@ -433,55 +433,75 @@ fn mcap_recording_parses_back_with_the_minimal_reader() {
             rec.flush().unwrap();
         }
     }
-    let bytes = rec.finish().unwrap();
+    let bytes = rec.finish().unwrap().into_inner();
 
     assert_eq!(&bytes[..8], b"\x89MCAP0\r\n");
     assert_eq!(&bytes[bytes.len() - 8..], b"\x89MCAP0\r\n");
-    let summary = mcap::read(&bytes).unwrap();
-    assert_eq!(summary.message_count, 253);
-    assert_eq!(summary.statistics_message_count, Some(253));
-    assert_eq!(summary.channel_message_counts[&0], 250);
-    assert_eq!(summary.channel_message_counts[&1], 3);
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let id_of = |topic: &str| {
+        summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .map(|c| c.id)
+            .unwrap()
+    };
+    let (estimate_id, status_id) = (id_of(record::ESTIMATE_TOPIC), id_of(record::STATUS_TOPIC));
+    let stats = summary.stats.as_ref().unwrap();
+    assert_eq!(stats.message_count, 253);
+    assert_eq!(stats.channel_message_counts[&estimate_id], 250);
+    assert_eq!(stats.channel_message_counts[&status_id], 3);
+    let mut channels: Vec<_> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let schema = c.schema.as_ref().unwrap();
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                schema.name.clone(),
+                schema.encoding.clone(),
+            )
+        })
+        .collect();
+    channels.sort();
     assert_eq!(
-        summary.channels,
+        channels,
         vec![
-            (0, record::ESTIMATE_TOPIC.to_string(), "json".to_string()),
-            (1, record::STATUS_TOPIC.to_string(), "json".to_string()),
+            (
+                record::ESTIMATE_TOPIC.to_string(),
+                "json".to_string(),
+                "rtobd.EstimateSample".to_string(),
+                "jsonschema".to_string()
+            ),
+            (
+                record::STATUS_TOPIC.to_string(),
+                "json".to_string(),
+                "rtobd.StatusSample".to_string(),
+                "jsonschema".to_string()
+            ),
         ]
     );
-    assert_eq!(summary.schemas[0].2, "jsonschema");
     // rtob-log flushes once a second: each flush closes a chunk.
-    assert_eq!(summary.chunk_count, 2);
-    assert_eq!(summary.chunk_index_count, 2);
-    assert_eq!(summary.message_index_entries, 253);
-    use mcap::op::*;
-    let expected = [
-        &[HEADER, SCHEMA, SCHEMA, CHANNEL, CHANNEL][..],
-        &[
-            CHUNK,
-            MESSAGE_INDEX,
-            MESSAGE_INDEX,
-            CHUNK,
-            MESSAGE_INDEX,
-            MESSAGE_INDEX,
-        ],
-        &[
-            DATA_END,
-            SCHEMA,
-            SCHEMA,
-            CHANNEL,
-            CHANNEL,
-            CHUNK_INDEX,
-            CHUNK_INDEX,
-            STATISTICS,
-        ],
-        &[SUMMARY_OFFSET; 4],
-        &[FOOTER],
-    ]
-    .concat();
-    assert_eq!(summary.opcodes, expected);
+    assert_eq!(summary.chunk_indexes.len(), 2);
 
-    let first = String::from_utf8(summary.first_payloads[&0].clone()).unwrap();
+    // Every message in order, with its times; the first estimate's JSON exactly.
+    let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .collect();
+    assert_eq!(messages.len(), 253);
+    let estimates: Vec<_> = messages
+        .iter()
+        .filter(|m| m.channel.id == estimate_id)
+        .collect();
+    assert!(estimates
+        .iter()
+        .enumerate()
+        .all(|(k, m)| m.sequence == k as u32 && m.log_time == t0 + k as u64 * 1_000_000));
+    let first = String::from_utf8(estimates[0].data.to_vec()).unwrap();
     assert!(first.starts_with(r#"{"layout_version":2,"cycle":0,"monotonic_ns":1000000000,"mode":2,"mode_name":"bilateral","fault_flags":4,"faults":["DRIVE_FAULT"],"axes":[{"position_rad":0.0,"#), "{first}");
     assert!(first.contains(r#""rtob_nm":null"#), "{first}");
     assert_eq!(first.matches("position_rad").count(), 2);
