@@ -7,8 +7,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 VENV=${VENV:-/tmp/rtobd-ipc-venv}
-[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
-"$VENV/bin/pip" install -q -r examples/python/requirements.txt
+if [ ! -x "$VENV/bin/python" ] && ! python3 -m venv "$VENV" >/dev/null 2>&1; then
+    # Debian's own python3 needs python3-venv for ensurepip.
+    if [ "$(id -u)" -eq 0 ]; then
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null
+    fi
+    rm -rf "$VENV"
+    python3 -m venv "$VENV"
+fi
+"$VENV/bin/pip" install -q --disable-pip-version-check -r examples/python/requirements.txt
 cargo build --release --quiet --bin rtob-log --example publish_dummy
 bin=${CARGO_TARGET_DIR:-target}/release
 
