@@ -77,29 +77,25 @@ impl FoxgloveBridge {
 
     /// Sends an estimate stamped `log_time_ns` (ns since the epoch) to subscribed clients.
     pub fn estimate(&mut self, s: &EstimateSample, log_time_ns: u64) {
-        if self.estimate.has_sinks() {
-            self.json.clear();
-            estimate_json(&mut self.json, s);
-            self.estimate.log_with_meta(
-                &self.json,
-                PartialMetadata {
-                    log_time: Some(log_time_ns),
-                },
-            );
-        }
+        let channel = Arc::clone(&self.estimate);
+        self.send(&channel, log_time_ns, |out| estimate_json(out, s));
     }
 
     /// Sends a status sample stamped `log_time_ns` to subscribed clients.
     pub fn status(&mut self, s: &StatusSample, log_time_ns: u64) {
-        if self.status.has_sinks() {
+        let channel = Arc::clone(&self.status);
+        self.send(&channel, log_time_ns, |out| status_json(out, s));
+    }
+
+    /// Serialises with `json` and logs, only while someone subscribes to `channel`.
+    fn send(&mut self, channel: &RawChannel, log_time_ns: u64, json: impl FnOnce(&mut Vec<u8>)) {
+        if channel.has_sinks() {
             self.json.clear();
-            status_json(&mut self.json, s);
-            self.status.log_with_meta(
-                &self.json,
-                PartialMetadata {
-                    log_time: Some(log_time_ns),
-                },
-            );
+            json(&mut self.json);
+            let meta = PartialMetadata {
+                log_time: Some(log_time_ns),
+            };
+            channel.log_with_meta(&self.json, meta);
         }
     }
 }
