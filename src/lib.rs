@@ -14,11 +14,12 @@
 //! | [`config`] | the TOML configuration, validated at start-up (each error names key, value and fix) |
 //! | [`bus`] | CanBus trait: SocketCAN, in-process simulated bus, bus-load arithmetic (I/O) |
 //! | [`rt`] | the real-time cycle over a bus, scheduling, start-up of the drives; the core's controller and safety latch |
-//! | [`ipc`] | iceoryx2 publishers and subscribers, recorder (CSV, MCAP), ground truth service |
-//! | [`daemon`] | assembly of the cycle from the configuration, the control protocol |
+//! | [`ipc`] | iceoryx2 publishers and subscribers, recorder (CSV, MCAP), Foxglove bridge, ground truth service |
+//! | [`daemon`] | the daemon: assembly of the cycle, lifecycle, control protocol and socket, telemetry and its loss counters |
+//! | [`monitor`] | `rtobctl top`, the live terminal view |
 //! | [`experiment`] | the source paper's Figs. 3-8 reproduced in lockstep simulation |
 //! | [`plot`] | PNG line plots for experiments and recordings (I/O, never on the real-time path) |
-//! | `testing` | the one test rig builder (feature `testing`, on for the crate's own tests) |
+//! | `testing` | the one test rig builder, child-process harness and logger process (feature `testing`, on for the crate's own tests) |
 //!
 //! Sign convention used everywhere: every torque that is not the motor's own is a
 //! *load torque* on the motor shaft (motor side, N*m), positive when it opposes positive

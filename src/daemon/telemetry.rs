@@ -444,3 +444,52 @@ pub fn start_telemetry(
     );
     Ok((telemetry, publisher))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn losses_are_logged_with_their_deltas_at_most_once_per_interval() {
+        let mut log = DropLog::new(Duration::from_secs(5));
+        let t0 = Instant::now();
+        let mut d = TelemetryDrops::default();
+        assert_eq!(log.poll(d, t0), None, "nothing lost, nothing said");
+        d.reader_misses = 990;
+        d.estimate_readers = 3;
+        let first = log.poll(d, t0).expect("the first loss is reported at once");
+        assert!(
+            first.contains("990 samples missed by full reader buffers (3 readers"),
+            "{first}"
+        );
+        d.estimates_not_queued = 4;
+        assert_eq!(log.poll(d, t0 + Duration::from_secs(4)), None, "within 5 s");
+        d.publish_failures = 2;
+        let second = log
+            .poll(d, t0 + Duration::from_secs(5))
+            .expect("after the interval");
+        // Only what is new since the last line.
+        assert!(
+            second.contains("4 estimates and 0 status samples not queued"),
+            "{second}"
+        );
+        assert!(second.contains("2 lost in iceoryx2"), "{second}");
+        assert!(second.contains("0 samples missed"), "{second}");
+        assert_eq!(
+            log.poll(d, t0 + Duration::from_secs(60)),
+            None,
+            "nothing new"
+        );
+    }
+
+    #[test]
+    fn counters_read_back_what_each_thread_wrote() {
+        let c = TelemetryCounters::default();
+        c.estimates_not_queued.fetch_add(3, Relaxed);
+        c.statuses_not_queued.fetch_add(1, Relaxed);
+        c.reader_misses.store(7, Relaxed);
+        let d = c.read();
+        assert_eq!(d.lost_before_readers(), 4);
+        assert_eq!(d.total(), 11);
+    }
+}
