@@ -143,7 +143,7 @@ fn header_lines(v: &LiveView) -> Vec<Line<'static>> {
             "bus load {:.1} %  |  readers {}  |  lost by the daemon {}  |  reader misses {}  |  this view: {:.0} samples/s, drops {}",
             s.bus_load_pct,
             s.estimate_readers,
-            s.estimates_not_queued + s.statuses_not_queued + s.publish_failures,
+            s.lost_before_readers(),
             s.reader_misses,
             v.rate_hz,
             v.tracker.drops,

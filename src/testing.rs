@@ -456,26 +456,20 @@ pub fn shm_telemetry(
     std::thread::JoinHandle<()>,
     std::sync::Arc<crate::daemon::telemetry::TelemetryCounters>,
 ) {
-    use crate::daemon::telemetry::{
-        estimate_queue_capacity, spawn_publisher, DaemonTelemetry, TelemetryCounters,
-    };
-    let (est_tx, est_rx) = bounded(estimate_queue_capacity(loop_rate_hz));
-    let (st_tx, st_rx) = bounded(16);
+    use crate::daemon::telemetry::{TelemetryCounters, TelemetrySetup};
     // Status snapshots for the daemon's main thread: none here, so each is counted as
     // dropped (without allocating), as when the main thread falls behind.
     let (status_tx, _) = bounded(16);
     let counters = std::sync::Arc::new(TelemetryCounters::default());
-    let publisher = spawn_publisher(
-        format!("{prefix}/estimate"),
-        format!("{prefix}/status"),
-        est_rx,
-        st_rx,
-        counters.clone(),
-    )
-    .expect("shared-memory services");
-    (
-        DaemonTelemetry::new(status_tx, est_tx, st_tx, counters.clone(), axes, 0.0),
-        publisher,
-        counters,
-    )
+    let setup = TelemetrySetup {
+        estimate_service: format!("{prefix}/estimate"),
+        status_service: format!("{prefix}/status"),
+        loop_rate_hz,
+        axis_count: axes,
+        bus_load_pct: 0.0,
+    };
+    let (telemetry, publisher) = setup
+        .start(status_tx, counters.clone())
+        .expect("shared-memory services");
+    (telemetry, publisher, counters)
 }

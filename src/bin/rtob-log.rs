@@ -209,8 +209,7 @@ fn status_text(s: &Option<StatusSample>) -> String {
             } else {
                 faults.join("|")
             };
-            let lost_by_daemon =
-                s.estimates_not_queued + s.statuses_not_queued + s.publish_failures;
+            let lost_by_daemon = s.lost_before_readers();
             format!(
                 "mode {mode} | faults {faults} | overruns {} | bus {:.1} % | readers {} | \
                  lost by the daemon {lost_by_daemon} | reader misses {}",

@@ -415,34 +415,66 @@ pub fn estimate_queue_capacity(loop_rate_hz: u32) -> usize {
     (loop_rate_hz as usize / 2).max(256)
 }
 
-/// The daemon's telemetry for `cfg`: the shared-memory publisher thread (ports created and
-/// checked now, before anything is powered) and the real-time side feeding it, which also
-/// sends status snapshots to `status`. Both count their losses in `counters`.
+/// Where the telemetry publishes and what the real-time sink puts in every sample.
+#[derive(Debug, Clone)]
+pub struct TelemetrySetup {
+    pub estimate_service: String,
+    pub status_service: String,
+    /// Sizes the real-time queue ([`estimate_queue_capacity`]).
+    pub loop_rate_hz: u32,
+    pub axis_count: usize,
+    pub bus_load_pct: f32,
+}
+
+impl TelemetrySetup {
+    /// The daemon's services, rate, axes and bus load from `cfg`.
+    pub fn of(cfg: &crate::config::Config) -> Self {
+        Self {
+            estimate_service: cfg.ipc.estimate_service.clone(),
+            status_service: cfg.ipc.status_service.clone(),
+            loop_rate_hz: cfg.daemon.loop_rate_hz,
+            axis_count: cfg.axes.len(),
+            bus_load_pct: (cfg.bus_load.utilisation * 100.0) as f32,
+        }
+    }
+
+    /// Starts the shared-memory publisher thread (ports created and checked now, before
+    /// anything is powered) and returns the real-time side feeding it, which also sends
+    /// status snapshots to `status`. Both count their losses in `counters`.
+    pub fn start(
+        self,
+        status: Sender<StatusSnapshot>,
+        counters: Arc<TelemetryCounters>,
+    ) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
+        let (est_tx, est_rx) =
+            crossbeam_channel::bounded(estimate_queue_capacity(self.loop_rate_hz));
+        let (st_tx, st_rx) = crossbeam_channel::bounded(16);
+        let publisher = spawn_publisher(
+            self.estimate_service,
+            self.status_service,
+            est_rx,
+            st_rx,
+            counters.clone(),
+        )?;
+        let telemetry = DaemonTelemetry::new(
+            status,
+            est_tx,
+            st_tx,
+            counters,
+            self.axis_count,
+            self.bus_load_pct,
+        );
+        Ok((telemetry, publisher))
+    }
+}
+
+/// The daemon's telemetry for `cfg` ([`TelemetrySetup::of`], then [`TelemetrySetup::start`]).
 pub fn start_telemetry(
     cfg: &crate::config::Config,
     status: Sender<StatusSnapshot>,
     counters: Arc<TelemetryCounters>,
 ) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
-    let (est_tx, est_rx) =
-        crossbeam_channel::bounded(estimate_queue_capacity(cfg.daemon.loop_rate_hz));
-    let (st_tx, st_rx) = crossbeam_channel::bounded(16);
-    let ipc = &cfg.ipc;
-    let publisher = spawn_publisher(
-        ipc.estimate_service.clone(),
-        ipc.status_service.clone(),
-        est_rx,
-        st_rx,
-        counters.clone(),
-    )?;
-    let telemetry = DaemonTelemetry::new(
-        status,
-        est_tx,
-        st_tx,
-        counters,
-        cfg.axes.len(),
-        (cfg.bus_load.utilisation * 100.0) as f32,
-    );
-    Ok((telemetry, publisher))
+    TelemetrySetup::of(cfg).start(status, counters)
 }
 
 #[cfg(test)]

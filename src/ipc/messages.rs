@@ -254,6 +254,12 @@ impl StatusSample {
     pub fn mode(&self) -> Option<Mode> {
         Mode::from_u32(self.mode)
     }
+
+    /// Samples the daemon lost before any reader could get them (queues full, iceoryx2
+    /// failures).
+    pub fn lost_before_readers(&self) -> u64 {
+        self.estimates_not_queued + self.statuses_not_queued + self.publish_failures
+    }
 }
 
 #[cfg(test)]
