@@ -175,6 +175,11 @@ pub fn sim_drives(cfg: &Config) -> Result<Vec<Box<dyn SimDrive + Send>>, SetupEr
                     // heartbeat it is given. The default (3 cycles) is right for a
                     // PREEMPT_RT host, but a noisy VM misses deadlines by milliseconds.
                     c.watchdog_timeout_us = Some(u64::from(cfg.safety.drive_watchdog_ms) * 1000);
+                    // A holding brake, as vcan-sim's drives have by default and arm joints
+                    // do: engaged while the drive is not in Operation enabled, so a joint
+                    // whose drive was disabled (e-stop, fault) does not fall meanwhile and
+                    // swing into the velocity limit when it is enabled again.
+                    c.holding_brake = true;
                     Box::new(SimCia402Drive::new(c).map_err(err)?)
                 }
                 ProtocolKind::MitCubeMars | ProtocolKind::MitDamiao => {
