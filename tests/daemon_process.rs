@@ -24,6 +24,16 @@ fn config(socket: &str, tag: &str) -> String {
     ) + &format!("\n[ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n")
 }
 
+/// Held by the tests that run the daemon in real time together with many reader
+/// processes, so they do not also load the two cores at the same time: the wall-clock
+/// simulation follows the host's clock, and a late cycle under that load can swing a
+/// joint into the velocity limit (see the closing note; the lockstep paths are immune).
+static REAL_TIME_LOAD: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_real_time_load() -> std::sync::MutexGuard<'static, ()> {
+    REAL_TIME_LOAD.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Shared-memory service prefix of one test (tests run in parallel in one process).
 fn services(tag: &str) -> String {
     format!("rtobd-test-{tag}-{}", std::process::id())
@@ -85,6 +95,7 @@ impl Daemon {
 
 #[test]
 fn daemon_runs_takes_commands_and_stops_safely() {
+    let _serial = one_real_time_load();
     let mut d = Daemon::start("main");
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
 
@@ -213,6 +224,7 @@ fn read_estimates(sub: &mut rtobd::ipc::EstimateSubscriber, span: Duration) -> D
 /// samples, knows how many by the cycle counter, and the daemon counts them.
 #[test]
 fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
+    let _serial = one_real_time_load();
     let mut d = Daemon::start("readers");
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
     let rtob_log = std::path::Path::new(env!("CARGO_BIN_EXE_rtob-log"));
@@ -558,6 +570,7 @@ fn ctrl_c_stops_a_calibration_and_writes_nothing() {
 /// the loop runs, and `q` quits.
 #[test]
 fn top_shows_the_running_daemon_in_a_terminal() {
+    let _serial = one_real_time_load();
     let tmux_present = Command::new("tmux").arg("-V").output().is_ok();
     assert!(
         tmux_present,
