@@ -24,16 +24,6 @@ fn config(socket: &str, tag: &str) -> String {
     ) + &format!("\n[ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n")
 }
 
-/// Held by the tests that run the daemon in real time together with many reader
-/// processes, so they do not also load the two cores at the same time: the wall-clock
-/// simulation follows the host's clock, and a late cycle under that load can swing a
-/// joint into the velocity limit (see the closing note; the lockstep paths are immune).
-static REAL_TIME_LOAD: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_real_time_load() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME_LOAD.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 /// Shared-memory service prefix of one test (tests run in parallel in one process).
 fn services(tag: &str) -> String {
     format!("rtobd-test-{tag}-{}", std::process::id())
@@ -95,8 +85,7 @@ impl Daemon {
 
 #[test]
 fn daemon_runs_takes_commands_and_stops_safely() {
-    let _serial = one_real_time_load();
-    let mut d = Daemon::start("main");
+    let mut d = Daemon::start_with("main", &[("RTOBD_DEBUG_COMMANDS", "1".into())]);
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
 
     // Loop rate: cycles over ~2 s of wall time, averaged.
@@ -146,6 +135,21 @@ fn daemon_runs_takes_commands_and_stops_safely() {
         assert!(stats.contains(line), "`{line}` in\n{stats}");
     }
     assert!(stats.contains(" to 1 readers"), "{stats}");
+
+    // A stalled loop is late and counts it; the simulated joints (sim-mode = "paced")
+    // wait for it, as the vcan suite's SYNC-locked drives do, so a stall of the host is
+    // not a swing into a limit: the pair stays in bilateral, whatever the host's load.
+    let overruns = |d: &Daemon| -> u64 {
+        let field = d.field("stats", "overruns:");
+        field.split(' ').next().unwrap().parse().unwrap()
+    };
+    let before = overruns(&d);
+    let (ok, text) = d.ctl("debug-stall 300");
+    assert!(ok, "{text}");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(overruns(&d) > before, "the stall counted as an overrun");
+    assert_eq!(d.field("status", "faults:"), "none", "{}", d.drain());
+    assert_eq!(d.field("status", "mode:"), "bilateral");
 
     // Mode change through rtobctl.
     let (ok, text) = d.ctl("mode hold");
@@ -224,7 +228,6 @@ fn read_estimates(sub: &mut rtobd::ipc::EstimateSubscriber, span: Duration) -> D
 /// samples, knows how many by the cycle counter, and the daemon counts them.
 #[test]
 fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
-    let _serial = one_real_time_load();
     let mut d = Daemon::start("readers");
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
     let rtob_log = std::path::Path::new(env!("CARGO_BIN_EXE_rtob-log"));
@@ -570,7 +573,6 @@ fn ctrl_c_stops_a_calibration_and_writes_nothing() {
 /// the loop runs, and `q` quits.
 #[test]
 fn top_shows_the_running_daemon_in_a_terminal() {
-    let _serial = one_real_time_load();
     let tmux_present = Command::new("tmux").arg("-V").output().is_ok();
     assert!(
         tmux_present,

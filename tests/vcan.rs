@@ -320,7 +320,7 @@ mod daemon_over_vcan {
                 // one to answer an SDO.
                 "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"",
             )
-            .replace("sim-mode = \"realtime\"\n", "")
+            .replace("sim-mode = \"paced\"\n", "")
             .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
             + &format!(
                 "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\nmax-position-jump-rad = {jump_rad}\n\

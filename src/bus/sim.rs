@@ -1,6 +1,7 @@
 //! In-process simulated bus: hosts [`SimDrive`]s in the same process, so the whole stack
 //! runs on a machine without CAN. Lockstep (simulated time, as fast as the CPU allows,
-//! deterministic) or real time (CLOCK_MONOTONIC).
+//! deterministic), real time (CLOCK_MONOTONIC), or paced (the loop on CLOCK_MONOTONIC,
+//! the plants one period per cycle): see [`SimBusMode`].
 
 use super::{
     monotonic_now_ns, sleep_until_ns, BusErrorFrame, BusEvent, BusReceiveError, BusSendError,
@@ -23,14 +24,33 @@ pub struct SimBus {
     len: usize,
     dropped: u64,
     scratch: FrameQueue,
-    now_ns: u64,
+    /// The drives' time (lockstep and paced), ns since the start.
+    sim_ns: u64,
+    /// Paced: how far the drives advance per cycle.
+    pace_period_ns: u64,
     origin_ns: u64,
     bus_off: bool,
 }
 
 impl SimBus {
-    /// A bus with `drives`; simulated time starts at 0.
+    /// A lockstep or real-time bus with `drives`; simulated time starts at 0. A paced
+    /// bus needs its period: [`SimBus::paced`].
     pub fn new(mode: SimBusMode, drives: Vec<Box<dyn SimDrive + Send>>) -> Self {
+        assert!(
+            mode != SimBusMode::Paced,
+            "a paced SimBus is made by SimBus::paced"
+        );
+        Self::build(mode, 0, drives)
+    }
+
+    /// A paced bus: the loop sleeps on the host's clock, the drives advance
+    /// `period_ns` per cycle (per [`CanBus::sleep_until`]).
+    pub fn paced(period_ns: u64, drives: Vec<Box<dyn SimDrive + Send>>) -> Self {
+        assert!(period_ns > 0, "a paced SimBus needs a period");
+        Self::build(SimBusMode::Paced, period_ns, drives)
+    }
+
+    fn build(mode: SimBusMode, pace_period_ns: u64, drives: Vec<Box<dyn SimDrive + Send>>) -> Self {
         Self {
             mode,
             drives,
@@ -39,7 +59,8 @@ impl SimBus {
             len: 0,
             dropped: 0,
             scratch: FrameQueue::default(),
-            now_ns: 0,
+            sim_ns: 0,
+            pace_period_ns,
             origin_ns: monotonic_now_ns(),
             bus_off: false,
         }
@@ -60,8 +81,8 @@ impl SimBus {
         if index < self.drives.len() {
             self.scratch.clear();
             self.drives[index].inject_fault(error_code, &mut self.scratch);
-            let now = self.clock_ns();
-            self.broadcast_scratch(index, now);
+            let (drive_ns, stamp_ns) = (self.drive_ns(), self.clock_ns());
+            self.broadcast_scratch(index, drive_ns, stamp_ns);
         }
     }
 
@@ -96,28 +117,41 @@ impl SimBus {
         e
     }
 
+    /// The loop's clock: what [`CanBus::now_ns`] reads and frames are stamped with.
     fn clock_ns(&self) -> u64 {
         match self.mode {
-            SimBusMode::Lockstep => self.now_ns,
-            SimBusMode::RealTime => monotonic_now_ns().saturating_sub(self.origin_ns),
+            SimBusMode::Lockstep => self.sim_ns,
+            SimBusMode::RealTime | SimBusMode::Paced => {
+                monotonic_now_ns().saturating_sub(self.origin_ns)
+            }
         }
     }
 
-    /// Advance every drive to the bus clock and collect what they send.
+    /// The drives' clock: the host's in real time, the simulated one otherwise.
+    fn drive_ns(&self) -> u64 {
+        match self.mode {
+            SimBusMode::RealTime => self.clock_ns(),
+            SimBusMode::Lockstep | SimBusMode::Paced => self.sim_ns,
+        }
+    }
+
+    /// Advance every drive to the bus clock (real time) and collect what they send.
     fn advance_drives(&mut self) {
-        self.advance_drives_to(self.clock_ns());
+        let now_ns = self.drive_ns();
+        self.advance_drives_to(now_ns, now_ns);
     }
 
-    /// Advance every drive to `now_ns` (bus time) and collect what they send.
-    fn advance_drives_to(&mut self, now_ns: u64) {
-        if self.mode == SimBusMode::Lockstep {
-            self.now_ns = now_ns;
+    /// Advance every drive to `drive_ns` (the drives' time) and collect what they send,
+    /// stamped `stamp_ns` (the loop's time they arrive at).
+    fn advance_drives_to(&mut self, drive_ns: u64, stamp_ns: u64) {
+        if self.mode != SimBusMode::RealTime {
+            self.sim_ns = drive_ns;
         }
-        let now_us = now_ns / 1000;
+        let now_us = drive_ns / 1000;
         for i in 0..self.drives.len() {
             self.scratch.clear();
             self.drives[i].advance(now_us, &mut self.scratch);
-            self.broadcast_scratch(i, now_ns);
+            self.broadcast_scratch(i, drive_ns, stamp_ns);
         }
     }
 
@@ -125,22 +159,23 @@ impl SimBus {
     /// the other drives send in turn (their replies, and time-driven frames that fall due
     /// as they catch up to `now`) goes to the host but is not passed around again, so a
     /// chatter loop between drives cannot form.
-    fn broadcast_scratch(&mut self, sender: usize, now_ns: u64) {
+    /// `drive_ns` is the drives' time, `stamp_ns` the loop's (the frames' timestamps).
+    fn broadcast_scratch(&mut self, sender: usize, drive_ns: u64, stamp_ns: u64) {
         let frames = self.scratch.clone();
         let mut replies = FrameQueue::default();
         for f in frames.as_slice() {
             self.push(BusEvent::Frame(RxFrame {
                 frame: *f,
-                timestamp_ns: now_ns,
+                timestamp_ns: stamp_ns,
             }));
             for j in 0..self.drives.len() {
                 if j != sender {
                     replies.clear();
-                    self.drives[j].receive(now_ns / 1000, f, &mut replies);
+                    self.drives[j].receive(drive_ns / 1000, f, &mut replies);
                     for r in replies.as_slice() {
                         self.push(BusEvent::Frame(RxFrame {
                             frame: *r,
-                            timestamp_ns: now_ns,
+                            timestamp_ns: stamp_ns,
                         }));
                     }
                 }
@@ -155,17 +190,20 @@ impl CanBus for SimBus {
         if self.bus_off {
             return (0, Err(BusSendError::BusOff));
         }
-        let now_ns = self.clock_ns();
+        let (drive_ns, stamp_ns) = (self.drive_ns(), self.clock_ns());
         for f in frames {
             for i in 0..self.drives.len() {
                 self.scratch.clear();
-                self.drives[i].receive(now_ns / 1000, f, &mut self.scratch);
-                self.broadcast_scratch(i, now_ns);
+                self.drives[i].receive(drive_ns / 1000, f, &mut self.scratch);
+                self.broadcast_scratch(i, drive_ns, stamp_ns);
             }
         }
         (frames.len(), Ok(()))
     }
 
+    /// Lockstep and paced: the drives answer as frames reach them, so nothing more comes
+    /// before the next cycle and receiving never waits (a drive that does not answer is
+    /// missing at once, not after the receive window).
     fn receive(&mut self, deadline_ns: u64) -> Result<Option<BusEvent>, BusReceiveError> {
         if let Some(e) = self.pop() {
             return Ok(Some(e));
@@ -187,13 +225,26 @@ impl CanBus for SimBus {
     /// Real time: the drives are simulated up to the deadline *before* sleeping (their
     /// commands are all known by then), so the simulation's compute time does not show
     /// up as the loop's wake-up latency; only a late wake-up is caught up after it.
+    ///
+    /// Paced: the drives advance one period whenever the loop sleeps, however late it
+    /// wakes; the lateness is the loop's own, measured on the host's clock.
     fn sleep_until(&mut self, t_ns: u64) {
         match self.mode {
-            SimBusMode::Lockstep => self.advance_drives_to(self.now_ns.max(t_ns)),
+            SimBusMode::Lockstep => {
+                let t = self.sim_ns.max(t_ns);
+                self.advance_drives_to(t, t);
+            }
+            SimBusMode::Paced => {
+                let stamp_ns = self.clock_ns().max(t_ns);
+                self.advance_drives_to(self.sim_ns + self.pace_period_ns, stamp_ns);
+                if self.clock_ns() < t_ns {
+                    sleep_until_ns(self.origin_ns + t_ns);
+                }
+            }
             SimBusMode::RealTime => {
                 let now = self.clock_ns();
                 if now < t_ns {
-                    self.advance_drives_to(t_ns);
+                    self.advance_drives_to(t_ns, t_ns);
                     sleep_until_ns(self.origin_ns + t_ns);
                 } else {
                     self.advance_drives();
@@ -280,6 +331,37 @@ mod tests {
         // Time never goes backwards.
         bus.sleep_until(1_000);
         assert_eq!(bus.now_ns(), 1_500_000);
+    }
+
+    #[test]
+    fn paced_drives_advance_one_period_per_cycle_however_late_the_loop_wakes() {
+        let mut bus = SimBus::paced(1_000_000, vec![Box::new(Echo { advanced_to_us: 0 })]);
+        let t0 = bus.now_ns();
+        bus.sleep_until(t0 + 2_000_000);
+        assert!(
+            bus.now_ns() >= t0 + 2_000_000,
+            "the loop sleeps on the host's clock"
+        );
+        assert_eq!(bus.truth(0).unwrap().applied_torque_nm, 1000.0);
+        // A stall of 30 periods: the loop wakes late, the drives still advance one period.
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        bus.sleep_until(t0 + 3_000_000);
+        assert_eq!(bus.truth(0).unwrap().applied_torque_nm, 2000.0);
+        // Frames carry the loop's (host) time; the drives answer at once, so receiving
+        // never waits for a deadline (one a minute away would fail this test's time).
+        let mut heartbeats = 0;
+        let deadline = bus.now_ns() + 60_000_000_000;
+        while let Some(BusEvent::Frame(rx)) = bus.receive(deadline).unwrap() {
+            assert_eq!(rx.frame.id(), 0x701);
+            assert!(
+                rx.timestamp_ns >= t0 + 2_000_000,
+                "host time: {}",
+                rx.timestamp_ns
+            );
+            heartbeats += 1;
+        }
+        assert_eq!(heartbeats, 2);
+        assert!(bus.now_ns() < deadline, "receive returned without waiting");
     }
 
     #[test]

@@ -189,6 +189,11 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
             format!("{interface:?} is not an interface name; allowed: 1 to 15 characters without '/' or spaces, e.g. \"can0\""),
         ));
     }
+    let sim_mode = match raw.sim_mode.unwrap_or(SimMode::Realtime) {
+        SimMode::Realtime => SimBusMode::RealTime,
+        SimMode::Lockstep => SimBusMode::Lockstep,
+        SimMode::Paced => SimBusMode::Paced,
+    };
     let bitrate_bps = raw.bitrate.map_or(Ok(1_000_000), |v| {
         int(
             &p("bitrate"),
@@ -232,10 +237,7 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
         bitrate_bps,
         data_bitrate_bps,
         fd,
-        sim_mode: match raw.sim_mode.unwrap_or(SimMode::Realtime) {
-            SimMode::Realtime => SimBusMode::RealTime,
-            SimMode::Lockstep => SimBusMode::Lockstep,
-        },
+        sim_mode,
         bus_load_warn_fraction,
         sdo_timeout_ms: raw.sdo_timeout_ms.map_or(Ok(200), |v| {
             int(
@@ -246,9 +248,38 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
                 "give the SDO answer timeout in ms, e.g. 200 (slow drives or hosts: more)",
             )
         })? as u32,
-        drive_clock: match raw.drive_clock.unwrap_or(RawDriveClock::Wall) {
-            RawDriveClock::Wall => DriveClock::Wall,
-            RawDriveClock::SyncLocked => DriveClock::SyncLocked,
-        },
+        drive_clock: drive_clock(raw, kind, sim_mode)?,
     })
+}
+
+/// `bus.drive-clock`: given for real drives (default wall); on the simulated bus the
+/// drives' clock follows `sim-mode` (paced drives advance one period per cycle, as
+/// SYNC-locked ones do), and a contradicting value is refused.
+fn drive_clock(raw: &RawBus, kind: BusKind, sim_mode: SimBusMode) -> Result<DriveClock> {
+    let given = raw.drive_clock.map(|c| match c {
+        RawDriveClock::Wall => DriveClock::Wall,
+        RawDriveClock::SyncLocked => DriveClock::SyncLocked,
+    });
+    if kind == BusKind::Socketcan {
+        return Ok(given.unwrap_or(DriveClock::Wall));
+    }
+    let follows = match sim_mode {
+        SimBusMode::Paced => DriveClock::SyncLocked,
+        SimBusMode::RealTime | SimBusMode::Lockstep => DriveClock::Wall,
+    };
+    match given {
+        Some(g) if g != follows => Err(ConfigError::new(
+            "bus.drive-clock",
+            format!(
+                "\"{}\" contradicts bus.sim-mode: the simulated drives' clock follows sim-mode \
+                 (\"paced\": one period per cycle, as \"sync-locked\"; \"realtime\" and \
+                 \"lockstep\": the bus clock, as \"wall\"); remove bus.drive-clock",
+                match g {
+                    DriveClock::Wall => "wall",
+                    DriveClock::SyncLocked => "sync-locked",
+                }
+            ),
+        )),
+        _ => Ok(follows),
+    }
 }

@@ -113,7 +113,8 @@ impl Config {
         let mut warnings = Vec::new();
         let daemon = daemon::daemon(&raw.daemon)?;
         let bus = daemon::bus(&raw.bus)?;
-        if bus.drive_clock == crate::drive::DriveClock::SyncLocked {
+        if bus.kind == BusKind::Socketcan && bus.drive_clock == crate::drive::DriveClock::SyncLocked
+        {
             warnings.push(
                 "bus.drive-clock = \"sync-locked\" counts one period per SYNC between samples: \
                  right only for simulated drives whose time follows SYNC (vcan-sim clock = \

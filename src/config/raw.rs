@@ -87,6 +87,7 @@ pub enum BusKind {
 pub enum SimMode {
     Realtime,
     Lockstep,
+    Paced,
 }
 
 /// `[safety]`.

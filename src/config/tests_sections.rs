@@ -4,6 +4,7 @@
 use super::tests_support::{assert_error, config_of, error_of, BASE};
 use super::{BusKind, Config, GainsSource, StartMode, StopMode};
 use crate::control::BilateralGains;
+use crate::drive::DriveClock;
 use crate::sim::SimBusMode;
 
 const RATE: &str = "loop-rate-hz = 1000";
@@ -153,6 +154,33 @@ fn bus_rules() {
     assert_eq!(
         (c.bus.kind, c.bus.data_bitrate_bps, c.bus.sim_mode),
         (BusKind::Socketcan, Some(5_000_000), SimBusMode::Lockstep)
+    );
+}
+
+#[test]
+fn simulated_drives_clock_follows_sim_mode_and_a_contradiction_is_refused() {
+    let clock_of = |mode: &str| {
+        config_of(&[(BUS, &format!("kind = \"sim\"\nsim-mode = \"{mode}\"\n"))])
+            .bus
+            .drive_clock
+    };
+    assert_eq!(clock_of("paced"), DriveClock::SyncLocked);
+    assert_eq!(clock_of("realtime"), DriveClock::Wall);
+    assert_eq!(clock_of("lockstep"), DriveClock::Wall);
+    let c = config_of(&[(BUS, "kind = \"sim\"\nsim-mode = \"paced\"\n")]);
+    assert_eq!(c.bus.sim_mode, SimBusMode::Paced);
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+    let e = error_of(&[(
+        BUS,
+        "kind = \"sim\"\nsim-mode = \"paced\"\ndrive-clock = \"wall\"\n",
+    )]);
+    assert_error(
+        &e,
+        "bus.drive-clock",
+        &[
+            "\"wall\" contradicts bus.sim-mode",
+            "remove bus.drive-clock",
+        ],
     );
 }
 

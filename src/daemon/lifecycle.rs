@@ -23,7 +23,10 @@ pub fn with_configured_bus<J: OnBus>(
     job: J,
 ) -> anyhow::Result<J::Output> {
     match cfg.bus.kind {
-        BusKind::Sim => job.run(SimBus::new(sim_mode, sim_drives(cfg)?)),
+        BusKind::Sim => job.run(match sim_mode {
+            SimBusMode::Paced => SimBus::paced(cfg.daemon.period_ns(), sim_drives(cfg)?),
+            mode => SimBus::new(mode, sim_drives(cfg)?),
+        }),
         BusKind::Socketcan => {
             let sc = cfg
                 .socketcan_config()

@@ -21,8 +21,14 @@ pub use clock::{ClockMode, SimClock};
 pub enum SimBusMode {
     /// Time advances only when the loop sleeps; receiving never waits.
     Lockstep,
-    /// Time is CLOCK_MONOTONIC; receiving and sleeping really wait.
+    /// Time is CLOCK_MONOTONIC; receiving and sleeping really wait. The plants follow
+    /// the host's clock, so a late cycle lets them run on the held command meanwhile, as
+    /// real joints would.
     RealTime,
+    /// The loop is paced by CLOCK_MONOTONIC (sleeping really waits, lateness is real),
+    /// but the plants advance exactly one loop period per cycle, as vcan-sim's
+    /// SYNC-locked drives do: the simulated physics is the same however loaded the host.
+    Paced,
 }
 
 pub use environment::{Disturbance, Environment, EnvironmentTorques, Hand, Wall};
