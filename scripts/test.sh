@@ -11,6 +11,12 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
 cargo test --workspace
+echo "== tests that need root (another user serving a fake control socket)"
+if [ "$(id -u)" = 0 ]; then
+    cargo test --test daemon_process -- --ignored
+else
+    echo "not root: the ignored root-only tests stay skipped (listed as ignored above)"
+fi
 echo "== vcan suite: rtobd's bus layer and cycle against vcan-sim over a real vcan0"
 cargo build --release --workspace --bins
 vcan_test=$(cargo test --features vcan --test vcan --no-run 2>&1 | sed -n 's/.*Executable tests\/vcan.rs (\(.*\))/\1/p')

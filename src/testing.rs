@@ -19,8 +19,8 @@ use crate::model::{JointParams, NominalParams, ParameterVariation};
 use crate::observer::ObserverConfig;
 use crate::rt::bringup::bring_up_cia402;
 use crate::rt::{
-    exact_axis_spec, AxisLimits, Command, Controller, Cycle, CycleConfig, Event, PairSpec,
-    StopSpec, Telemetry,
+    exact_axis_spec, AxisLimits, Command, CommandRequest, Controller, Cycle, CycleConfig, Event,
+    PairSpec, StopSpec, Telemetry,
 };
 use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
 use crate::sim::{Environment, PlantConfig};
@@ -277,7 +277,7 @@ impl RigBuilder {
 /// A cycle with its command sender and event receiver.
 pub struct Rig<B: CanBus, T: Telemetry> {
     pub cycle: Cycle<B, T>,
-    pub commands: Sender<Command>,
+    pub commands: Sender<CommandRequest>,
     pub events: Receiver<Event>,
 }
 
@@ -296,7 +296,9 @@ impl<B: CanBus, T: Telemetry> Rig<B, T> {
 
     /// Send a command to the loop (taken at the next cycle).
     pub fn send(&self, c: Command) {
-        self.commands.send(c).expect("the rig's cycle is alive");
+        self.commands
+            .send(c.into())
+            .expect("the rig's cycle is alive");
     }
 }
 

@@ -58,7 +58,9 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
     );
 
     // Bilateral for 2 s: the slave follows the hand-driven master through the bus.
-    r.commands.send(Command::SetMode(Mode::Bilateral)).unwrap();
+    r.commands
+        .send(Command::SetMode(Mode::Bilateral).into())
+        .unwrap();
     let mut worst = 0.0f64;
     for k in 0..2000 {
         r.cycle.run_once();
@@ -107,7 +109,9 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         .iter()
         .any(|e| matches!(e, Event::DrivesDisabled { .. })));
     // Commands other than clear are refused while faulted.
-    r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    r.commands
+        .send(Command::SetMode(Mode::Hold).into())
+        .unwrap();
     r.run(1);
     assert!(r
         .events()
@@ -115,7 +119,7 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         .any(|e| matches!(e, Event::CommandDone { result: Err(_), .. })));
 
     // Clear: drives re-enable in idle with zero torque (no stale command).
-    r.commands.send(Command::ClearFault).unwrap();
+    r.commands.send(Command::ClearFault.into()).unwrap();
     r.run(100);
     let ev = r.events();
     assert!(
@@ -148,15 +152,19 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
 fn host_injected_fault_latches_and_clears() {
     let mut r = rig();
     r.cycle.enable_drives();
-    r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    r.commands
+        .send(Command::SetMode(Mode::Hold).into())
+        .unwrap();
     r.run(200);
-    r.commands.send(Command::InjectFault(fault::ESTOP)).unwrap();
+    r.commands
+        .send(Command::InjectFault(fault::ESTOP).into())
+        .unwrap();
     r.run(100);
     let ev = r.events();
     assert_eq!(r.cycle.latch().flags(), fault::ESTOP, "{ev:?}");
     assert_eq!(r.cycle.mode(), Mode::FaultStop);
     assert!(!r.cycle.bus.truth(0).unwrap().enabled);
-    r.commands.send(Command::ClearFault).unwrap();
+    r.commands.send(Command::ClearFault.into()).unwrap();
     r.run(50);
     assert!(!r.cycle.latch().is_faulted() && r.cycle.mode() == Mode::Idle);
 }
@@ -182,7 +190,9 @@ fn mit_pair_enables_holds_faults_and_clears() {
     };
     let mut r = b.build_sim(NoTelemetry);
     r.cycle.enable_drives();
-    r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    r.commands
+        .send(Command::SetMode(Mode::Hold).into())
+        .unwrap();
     r.run(300);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -212,7 +222,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
         !r.cycle.bus.truth(1).unwrap().enabled,
         "the healthy motor left motor mode too"
     );
-    r.commands.send(Command::ClearFault).unwrap();
+    r.commands.send(Command::ClearFault.into()).unwrap();
     r.run(300);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -240,7 +250,9 @@ fn mit_pair_enables_holds_faults_and_clears() {
 fn bus_off_latches_recovers_and_clears() {
     let mut r = rig();
     r.cycle.enable_drives();
-    r.commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    r.commands
+        .send(Command::SetMode(Mode::Hold).into())
+        .unwrap();
     r.run(200);
     r.events();
     let e = rtobd::bus::decode_error_frame(0x2000_0040, &[0; 8]).unwrap();
@@ -269,7 +281,7 @@ fn bus_off_latches_recovers_and_clears() {
     );
     r.cycle.bus.recover();
     r.run(10);
-    r.commands.send(Command::ClearFault).unwrap();
+    r.commands.send(Command::ClearFault.into()).unwrap();
     r.run(200);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -282,4 +294,67 @@ fn bus_off_latches_recovers_and_clears() {
             "drive {i} back after bus-off"
         );
     }
+}
+
+/// A command that reaches the loop after its deadline is refused and does not run (the
+/// control socket has told its client so); an e-stop is never refused, late or not, and
+/// one down the e-stop line latches on the next cycle and is acknowledged.
+#[test]
+fn expired_commands_do_not_run_and_estops_always_latch() {
+    use rtobd::rt::{CommandRefusal, CommandRequest, EStopLine};
+    let mut r = rig();
+    r.cycle.enable_drives();
+    r.run(100);
+    let past = Some(rtobd::bus::monotonic_now_ns() - 1);
+    r.commands
+        .send(CommandRequest {
+            id: 7,
+            command: Command::SetMode(Mode::Hold),
+            expires_at_ns: past,
+        })
+        .unwrap();
+    r.run(1);
+    assert_eq!(
+        r.cycle.mode(),
+        Mode::Idle,
+        "the expired mode change did not run"
+    );
+    assert!(r.events().iter().any(|e| matches!(
+        e,
+        Event::CommandDone {
+            id: 7,
+            result: Err(CommandRefusal::Expired),
+            ..
+        }
+    )));
+    let line = std::sync::Arc::new(EStopLine::default());
+    r.cycle.use_estop_line(line.clone());
+    let n = line.request();
+    assert!(!line.acknowledged(n));
+    r.run(1);
+    assert!(line.acknowledged(n), "acknowledged by the next cycle");
+    assert_eq!(r.cycle.latch().flags() & fault::ESTOP, fault::ESTOP);
+    assert_eq!(r.cycle.mode(), Mode::FaultStop);
+    // Cleared, then an e-stop long past its deadline still latches.
+    r.run(500);
+    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.run(100);
+    assert!(!r.cycle.latch().is_faulted());
+    r.commands
+        .send(CommandRequest {
+            id: 8,
+            command: Command::EStop,
+            expires_at_ns: past,
+        })
+        .unwrap();
+    r.run(1);
+    assert_eq!(r.cycle.latch().flags() & fault::ESTOP, fault::ESTOP);
+    assert!(r.events().iter().any(|e| matches!(
+        e,
+        Event::CommandDone {
+            id: 8,
+            result: Ok(()),
+            ..
+        }
+    )));
 }

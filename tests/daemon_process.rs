@@ -373,25 +373,36 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
     // Keep-alive every WATCHDOG_USEC/2 = 100 ms: about 10 in 1-2 s.
     assert!(keepalives >= 5, "keep-alives while running: {keepalives}");
 
-    // Stall the real-time thread for 1.5 s: the keep-alives stop.
+    // Stall the real-time thread for 3 s: the keep-alives stop. The window is placed
+    // from the stall's end (rtobctl returns after it), not from when the request was
+    // sent: on a loaded host, starting rtobctl alone can take hundreds of ms. It starts
+    // 500 ms after the latest possible stall start (keep-alives stop within about two
+    // status periods, 200 ms) and ends 800 ms before rtobctl returned (the answer's way
+    // back), so keep-alives from before and after the stall fall outside it.
     let socket = d.socket.clone();
     let stall = std::thread::spawn(move || {
-        Command::new(env!("CARGO_BIN_EXE_rtobctl"))
-            .args(["--socket", &socket, "debug-stall", "1500"])
+        let out = Command::new(env!("CARGO_BIN_EXE_rtobctl"))
+            .args(["--socket", &socket, "debug-stall", "3000"])
             .output()
-            .unwrap()
+            .unwrap();
+        (out, Instant::now())
     });
-    std::thread::sleep(Duration::from_millis(400));
-    let during = collect(Duration::from_millis(900));
-    let out = stall.join().unwrap();
+    let mut during = Vec::new();
+    while !stall.is_finished() {
+        during.extend(collect(Duration::from_millis(100)));
+    }
+    let (out, returned) = stall.join().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let window = (returned - Duration::from_millis(2500))..(returned - Duration::from_millis(800));
     assert!(
-        !during.iter().any(|(_, m)| m.trim_end() == "WATCHDOG=1"),
-        "no keep-alive while stalled: {during:?}"
+        !during
+            .iter()
+            .any(|(t, m)| m.trim_end() == "WATCHDOG=1" && window.contains(t)),
+        "no keep-alive while stalled ({window:?}): {during:?}"
     );
     let after = collect(Duration::from_secs(1));
     assert!(
@@ -658,4 +669,179 @@ fn top_shows_the_running_daemon_in_a_terminal() {
         std::thread::sleep(Duration::from_millis(100));
     }
     tmux(&["kill-server"]);
+}
+
+/// A second daemon with the same configuration is refused before it touches anything,
+/// naming the first one's PID; the first keeps serving its socket and stops normally.
+#[test]
+fn a_second_daemon_with_the_same_config_is_refused_and_the_first_is_untouched() {
+    let mut d = Daemon::start("twice");
+    let cfg = std::path::Path::new(&d.socket).with_file_name("sim.toml");
+    let second = Command::new(env!("CARGO_BIN_EXE_rtobd"))
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{stderr}");
+    let pid = d.p.child.id().to_string();
+    assert!(
+        stderr.contains(&format!("is held by PID {pid}")) && stderr.contains("control.sock"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("shared-memory services up"), "{stderr}");
+    assert_eq!(d.field("status", "faults:"), "none");
+    assert!(std::path::Path::new(&d.socket).exists());
+    d.p.signal(libc::SIGTERM);
+    d.wait_for("stopped: drives disabled", Duration::from_secs(5));
+    assert!(d.p.child.wait().unwrap().success());
+    assert!(!std::path::Path::new(&d.socket).exists(), "socket removed");
+}
+
+/// SIGHUP (the terminal closed) and SIGQUIT are safe stops like SIGTERM: drives
+/// disabled, socket removed, exit 0.
+#[test]
+fn sighup_and_sigquit_stop_safely() {
+    for (tag, sig) in [("hup", libc::SIGHUP), ("quit", libc::SIGQUIT)] {
+        let mut d = Daemon::start(tag);
+        d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
+        d.p.signal(sig);
+        d.wait_for("stopped: drives disabled", Duration::from_secs(5));
+        let status = d.p.child.wait().unwrap();
+        assert!(status.success(), "{tag}: {status:?}\n{}", d.drain());
+        assert!(
+            !std::path::Path::new(&d.socket).exists(),
+            "{tag}: socket removed"
+        );
+    }
+}
+
+/// Clients that misbehave never take the stop button away: 40 idle connections, one
+/// that sends 1 MiB and never reads, one that sends its request a byte every 200 ms.
+/// Meanwhile `status` answers and `estop` latches; the slow request never runs.
+#[test]
+fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_runs() {
+    use std::io::{Read, Write};
+    use std::os::unix::net::UnixStream;
+    let mut d = Daemon::start("attack");
+    d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
+    let idle: Vec<UnixStream> = (0..40)
+        .map(|_| UnixStream::connect(&d.socket).unwrap())
+        .collect();
+    let socket = d.socket.clone();
+    let flood = std::thread::spawn(move || {
+        let mut s = UnixStream::connect(&socket).unwrap();
+        let _ = s.write_all(&vec![b'x'; 1 << 20]);
+        std::thread::sleep(Duration::from_secs(3));
+    });
+    let socket = d.socket.clone();
+    let slow = std::thread::spawn(move || {
+        let mut s = UnixStream::connect(&socket).unwrap();
+        for b in b"mode idle\n" {
+            if s.write_all(&[*b]).is_err() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        let mut reply = String::new();
+        let _ = s.read_to_string(&mut reply);
+        reply
+    });
+    // The status snapshot is 10 Hz: the first may still be on its way.
+    let end = Instant::now() + Duration::from_secs(5);
+    loop {
+        let (ok, text) = d.ctl("status");
+        assert!(ok, "{text}");
+        if text.contains("mode: bilateral") {
+            break;
+        }
+        assert!(Instant::now() < end, "{text}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let reply = slow.join().unwrap();
+    assert!(
+        reply.contains("request not complete within 1 s; nothing was run"),
+        "{reply:?}"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(
+        d.field("status", "mode:"),
+        "bilateral",
+        "the slow request did not run"
+    );
+    let t0 = Instant::now();
+    let (ok, text) = d.ctl("estop");
+    assert!(ok, "{text}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(3),
+        "estop took {:?}",
+        t0.elapsed()
+    );
+    d.wait_for("FAULT: emergency stop", Duration::from_secs(2));
+    flood.join().unwrap();
+    drop(idle);
+    // The flood was answered and cut off, not executed.
+    let (ok, text) = d.ctl("stats");
+    assert!(ok, "{text}");
+    assert_eq!(d.field("status", "faults:"), "emergency stop");
+}
+
+/// A commanded value beyond the configured limits is refused with the limit named.
+#[test]
+fn an_identification_speed_beyond_the_velocity_limit_is_refused() {
+    let d = Daemon::start("bounds");
+    let (ok, text) = d.ctl("identify-velocity master 1e308");
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("1e308 rad/s is not below master's velocity limit 450 rad/s"),
+        "{text}"
+    );
+}
+
+/// rtobctl sends nothing to a socket served by a user that is not root, the caller or
+/// `rtobd`: another local user's fake daemon never sees an e-stop that then "succeeds".
+/// Needs root (to serve the fake as another user): `scripts/test.sh` runs it as root.
+#[test]
+#[ignore = "needs root to serve a socket as another user; scripts/test.sh runs it as root"]
+fn rtobctl_refuses_a_socket_served_by_another_user() {
+    use std::os::unix::process::CommandExt;
+    assert_eq!(unsafe { libc::geteuid() }, 0, "run as root");
+    let dir = std::env::temp_dir().join(format!("rtobd-test-fake-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o777)).unwrap();
+    let socket = dir.join("control.sock");
+    let served = dir.join("served");
+    let mut fake = Command::new("python3")
+        .args([
+            "-c",
+            "import socket,sys\ns=socket.socket(socket.AF_UNIX)\ns.bind(sys.argv[1])\ns.listen()\n\
+             open(sys.argv[2],'w').close()\nc,_=s.accept()\nc.sendall(b'ok\\n')\n",
+        ])
+        .arg(&socket)
+        .arg(&served)
+        .uid(65534)
+        .gid(65534)
+        .spawn()
+        .unwrap();
+    let end = Instant::now() + Duration::from_secs(10);
+    while !served.exists() {
+        assert!(Instant::now() < end, "the fake server did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_rtobctl"))
+        .arg("--socket")
+        .arg(&socket)
+        .arg("estop")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("served by uid 65534") && stderr.contains("not sending `estop`"),
+        "{stderr}"
+    );
+    let _ = fake.kill();
+    let _ = fake.wait();
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -158,12 +158,17 @@ fn run_with(
     for _ in 0..500 {
         cycle.run_once();
     }
-    cmd_tx.send(Command::SetMode(Mode::Identify)).unwrap();
     cmd_tx
-        .send(Command::IdentifyVelocity {
-            axis: 0,
-            omega_rad_s: Some(40.0),
-        })
+        .send(Command::SetMode(Mode::Identify).into())
+        .unwrap();
+    cmd_tx
+        .send(
+            Command::IdentifyVelocity {
+                axis: 0,
+                omega_rad_s: Some(40.0),
+            }
+            .into(),
+        )
         .unwrap();
     let (mut speeds, mut dob) = (Vec::new(), Vec::new());
     for k in 0..3000 {

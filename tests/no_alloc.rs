@@ -104,7 +104,7 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
     let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(telemetry);
     let (cycle, ctx) = (&mut rig.cycle, &rig.commands);
     cycle.enable_drives();
-    ctx.send(Command::SetMode(Mode::Bilateral)).unwrap();
+    ctx.send(Command::SetMode(Mode::Bilateral).into()).unwrap();
     for _ in 0..300 {
         cycle.run_once();
     }

@@ -219,7 +219,7 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
         "{}",
         rtobd::rt::describe_faults(c.latch().flags())
     );
-    commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
     for _ in 0..1000 {
         c.run_once();
     }
@@ -257,7 +257,7 @@ fn drive_watchdog_removes_torque_when_the_host_stops() {
         ..
     } = vcan_rig(&[3]);
     c.enable_drives();
-    commands.send(Command::SetMode(Mode::Hold)).unwrap();
+    commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
     for _ in 0..500 {
         c.run_once();
     }

@@ -175,10 +175,43 @@ fn axis_names(reply: &str) -> Vec<String> {
         .collect()
 }
 
-/// One request line, one reply.
+/// The users a real rtobd runs as: root, whoever runs rtobctl, and the packaged
+/// service's `rtobd` user.
+fn trusted_daemon_uid(uid: u32) -> bool {
+    // SAFETY: plain getter.
+    let me = unsafe { libc::geteuid() };
+    let service = c"rtobd";
+    // SAFETY: getpwnam returns static storage or null; the uid is read at once.
+    let service_uid = unsafe {
+        let p = libc::getpwnam(service.as_ptr());
+        (!p.is_null()).then(|| (*p).pw_uid)
+    };
+    uid == 0 || uid == me || Some(uid) == service_uid
+}
+
+/// One request line, one reply; only to a daemon running as a trusted user (the kernel
+/// names the socket's server: `SO_PEERCRED`), so a socket another user put in its place
+/// never receives an e-stop that then "succeeds".
 fn exchange(socket: &std::path::Path, request: &str) -> Result<String, String> {
     let mut stream = UnixStream::connect(socket).map_err(|e| format!("cannot reach rtobd: {e}"))?;
-    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+    match rtobd::daemon::server::peer(&stream) {
+        Some(c) if trusted_daemon_uid(c.uid) => {}
+        Some(c) => {
+            return Err(format!(
+                "the socket is served by uid {} (PID {}), which is not root, you or the \
+                 `rtobd` user: not sending `{request}` to what may be a fake daemon",
+                c.uid, c.pid
+            ))
+        }
+        None => return Err("cannot tell who serves the socket (SO_PEERCRED failed)".into()),
+    }
+    // The daemon answers within its own deadlines (request 1 s, answer 2 s, reply 1 s);
+    // a debug stall adds its length.
+    let stall_ms = request
+        .strip_prefix("debug-stall ")
+        .and_then(|ms| ms.trim().parse::<u64>().ok())
+        .unwrap_or(0);
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(5000 + stall_ms)));
     stream
         .write_all(format!("{request}\n").as_bytes())
         .map_err(|_| "could not send the request".to_string())?;

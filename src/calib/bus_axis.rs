@@ -11,7 +11,9 @@ use super::{CalibAxis, CalibError};
 use crate::bus::CanBus;
 use crate::model::NominalParams;
 use crate::observer::{JointEstimate, RtobModel};
-use crate::rt::{AxisSpec, Command, Cycle, Event, IdentifyCommand, Mode, Telemetry};
+use crate::rt::{
+    AxisSpec, Command, CommandRequest, Cycle, Event, IdentifyCommand, Mode, Telemetry,
+};
 use crossbeam_channel::{Receiver, Sender};
 
 /// Cycles the safe shutdown may take before giving up on a drive reporting disabled.
@@ -20,7 +22,7 @@ const SHUTDOWN_CYCLES: u32 = 2000;
 /// One axis of a running cycle, commanded cycle by cycle.
 pub struct CycleCalibAxis<B: CanBus, T: Telemetry> {
     cycle: Cycle<B, T>,
-    commands: Sender<Command>,
+    commands: Sender<CommandRequest>,
     events: Receiver<Event>,
     axis: usize,
     spec: AxisSpec,
@@ -35,7 +37,7 @@ impl<B: CanBus, T: Telemetry> CycleCalibAxis<B, T> {
     /// `events`; `spec` and `gear_ratio` describe axis `axis`. Nothing is powered yet.
     pub fn new(
         cycle: Cycle<B, T>,
-        commands: Sender<Command>,
+        commands: Sender<CommandRequest>,
         events: Receiver<Event>,
         axis: usize,
         spec: AxisSpec,
@@ -73,7 +75,9 @@ impl<B: CanBus, T: Telemetry> CycleCalibAxis<B, T> {
         if !self.cycle.all_enabled() {
             return Err(CalibError::Aborted);
         }
-        let _ = self.commands.try_send(Command::SetMode(Mode::Identify));
+        let _ = self
+            .commands
+            .try_send(Command::SetMode(Mode::Identify).into());
         self.run_cycle();
         if self.cycle.mode() != Mode::Identify {
             return Err(self.stopped.unwrap_or(CalibError::Aborted));

@@ -145,7 +145,7 @@ impl CalibrationFile {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)?;
+        let text = crate::config::read_small_file(path)?;
         Ok(Self::from_toml_str(&text)?)
     }
 }

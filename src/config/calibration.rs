@@ -42,7 +42,7 @@ pub fn apply_calibrations(cfg: &mut Config, base_dir: &Path) -> Result<(), Confi
             ));
             continue;
         }
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+        let text = super::read_small_file(&path).map_err(|e| {
             ConfigError::new(
                 key.clone(),
                 format!("cannot read {}: {e}; check its permissions", path.display()),
@@ -288,6 +288,24 @@ mod tests {
             assert!(e.message.contains(f), "{f:?} not in {e}");
         }
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_device_or_an_oversized_file_is_refused_without_reading_it_all() {
+        let dir = std::env::temp_dir().join(format!("rtobd-cfg-cal-dev-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = BASE.replacen(
+            "[axis.observer]",
+            &format!("{IDENTIFIED}calibration-file = \"/dev/zero\"\n\n[axis.observer]"),
+            1,
+        );
+        std::fs::write(dir.join("rtobd.toml"), text).unwrap();
+        let e = Config::load(dir.join("rtobd.toml")).unwrap_err();
+        assert_eq!(e.path, "axis[0].identified.calibration-file", "{e}");
+        assert!(e.message.contains("not a regular file"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+        let big = format!("# {}\n", "x".repeat(super::super::MAX_FILE_BYTES as usize));
+        refused("big", &big, &["larger than 1048576 bytes"]);
     }
 
     #[test]

@@ -79,6 +79,9 @@ impl BusSettings {
     }
 }
 
+/// Longest Unix socket path, bytes (`sun_path` is 108 with its NUL).
+pub const MAX_SOCKET_PATH_BYTES: usize = 107;
+
 pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
     let p = |k: &str| format!("daemon.{k}");
     let loop_rate_hz = match raw.loop_rate_hz {
@@ -128,6 +131,24 @@ pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
         .command_socket
         .clone()
         .unwrap_or_else(|| PathBuf::from("/run/rtobd/control.sock"));
+    let socket_bytes = command_socket.as_os_str().as_encoded_bytes();
+    if socket_bytes.contains(&0) {
+        return Err(ConfigError::new(
+            p("command-socket"),
+            "contains a NUL character, which no path can; give e.g. \"/run/rtobd/control.sock\"",
+        ));
+    }
+    // sun_path holds 108 bytes with the terminating NUL.
+    if socket_bytes.len() > MAX_SOCKET_PATH_BYTES {
+        return Err(ConfigError::new(
+            p("command-socket"),
+            format!(
+                "is {} bytes long; a Unix socket path holds at most {MAX_SOCKET_PATH_BYTES}: \
+                 choose a shorter one, e.g. \"/run/rtobd/control.sock\"",
+                socket_bytes.len()
+            ),
+        ));
+    }
     if !command_socket.is_absolute() {
         return Err(ConfigError::new(
             p("command-socket"),

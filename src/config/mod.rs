@@ -55,6 +55,29 @@ pub use safety::{IpcSettings, SafetySettings};
 pub use sim::SimSettings;
 
 use crate::bus::BusLoad;
+
+/// Largest configuration or calibration file read, bytes (the shipped ones are < 20 kB).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// A regular file of at most [`MAX_FILE_BYTES`], as text: a device such as `/dev/zero`,
+/// a FIFO or a huge file is refused instead of being read until memory runs out.
+pub fn read_small_file(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)?;
+    if !file.metadata()?.is_file() {
+        return Err(std::io::Error::other(
+            "not a regular file (a device, FIFO or directory?)",
+        ));
+    }
+    let mut text = String::new();
+    file.take(MAX_FILE_BYTES + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(std::io::Error::other(format!(
+            "larger than {MAX_FILE_BYTES} bytes; not a configuration or calibration file"
+        )));
+    }
+    Ok(text)
+}
 use std::path::{Path, PathBuf};
 
 /// A validated configuration.
@@ -86,7 +109,7 @@ impl Config {
     /// to its directory); errors name the file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let text = read_small_file(path).map_err(|e| {
             ConfigError::new("", format!("cannot read the configuration: {e}")).in_file(path)
         })?;
         let mut cfg = Self::from_toml_str(&text).map_err(|e| e.in_file(path))?;

@@ -158,6 +158,32 @@ fn bus_rules() {
 }
 
 #[test]
+fn a_socket_path_the_kernel_cannot_bind_is_refused() {
+    let long = format!("/run/{}/c.sock", "d".repeat(100));
+    let e = error_of(&[(
+        RATE,
+        &format!("loop-rate-hz = 1000\ncommand-socket = \"{long}\""),
+    )]);
+    assert_error(
+        &e,
+        "daemon.command-socket",
+        &["is 112 bytes long", "at most 107"],
+    );
+    let e = error_of(&[(
+        RATE,
+        "loop-rate-hz = 1000\ncommand-socket = \"/run/a\\u0000b\"",
+    )]);
+    assert_error(&e, "daemon.command-socket", &["contains a NUL character"]);
+    let ok = format!("/run/{}/c.sock", "d".repeat(95));
+    assert_eq!(ok.len(), 107);
+    let c = config_of(&[(
+        RATE,
+        &format!("loop-rate-hz = 1000\ncommand-socket = \"{ok}\""),
+    )]);
+    assert_eq!(c.daemon.command_socket.to_str(), Some(ok.as_str()));
+}
+
+#[test]
 fn simulated_drives_clock_follows_sim_mode_and_a_contradiction_is_refused() {
     let clock_of = |mode: &str| {
         config_of(&[(BUS, &format!("kind = \"sim\"\nsim-mode = \"{mode}\"\n"))])

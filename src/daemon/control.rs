@@ -23,11 +23,19 @@ pub enum Request {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RequestParseError(pub String);
 
-/// Parse one request line; `axis_index` maps an axis name to its index.
-pub fn parse_request(
-    line: &str,
-    axis_index: impl Fn(&str) -> Option<usize>,
-) -> Result<Request, RequestParseError> {
+/// What a command may ask of one axis (from its configuration).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisCommandLimits {
+    pub name: String,
+    /// `velocity-limit-rad-s`: an identification speed must stay below it.
+    pub velocity_limit_rad_s: f64,
+}
+
+/// Longest `debug-stall`, ms (longer than any watchdog it exists to test).
+pub const MAX_DEBUG_STALL_MS: u32 = 10_000;
+
+/// Parse one request line against the configured axes (index = axis number).
+pub fn parse_request(line: &str, axes: &[AxisCommandLimits]) -> Result<Request, RequestParseError> {
     let words: Vec<&str> = line.split_whitespace().collect();
     let bad = |m: &str| Err(RequestParseError(m.to_string()));
     match words.as_slice() {
@@ -42,23 +50,32 @@ pub fn parse_request(
             "identify" => Ok(Request::Command(Command::SetMode(Mode::Identify))),
             other => bad(&format!("unknown mode `{other}`; use idle, hold, bilateral or identify")),
         },
-        ["identify-velocity", axis, v] => {
-            let Some(axis) = axis_index(axis) else {
-                return bad(&format!("no axis named `{axis}`"));
+        ["identify-velocity", name, v] => {
+            let Some(axis) = axes.iter().position(|a| a.name == *name) else {
+                return bad(&format!("no axis named `{name}`"));
             };
+            let limit = axes[axis].velocity_limit_rad_s;
             let omega_rad_s = if *v == "stop" {
                 None
             } else {
                 match v.parse::<f64>() {
-                    Ok(x) if x.is_finite() => Some(x),
+                    Ok(x) if x.is_finite() && x.abs() < limit => Some(x),
+                    Ok(x) if x.is_finite() => {
+                        return bad(&format!(
+                            "{v} rad/s is not below {name}'s velocity limit {limit} rad/s \
+                             (velocity-limit-rad-s); nothing was run"
+                        ))
+                    }
                     _ => return bad(&format!("`{v}` is not a velocity in rad/s (or `stop`)")),
                 }
             };
             Ok(Request::Command(Command::IdentifyVelocity { axis, omega_rad_s }))
         }
         ["debug-stall", ms] => match ms.parse::<u32>() {
-            Ok(ms) => Ok(Request::Command(Command::DebugStall { ms })),
-            Err(_) => bad(&format!("`{ms}` is not a whole number of milliseconds")),
+            Ok(ms) if ms <= MAX_DEBUG_STALL_MS => Ok(Request::Command(Command::DebugStall { ms })),
+            _ => bad(&format!(
+                "`{ms}` is not a whole number of milliseconds up to {MAX_DEBUG_STALL_MS}"
+            )),
         },
         [] => bad("empty request"),
         [w, ..] => bad(&format!(
@@ -71,30 +88,36 @@ pub fn parse_request(
 mod tests {
     use super::*;
 
-    fn axes(n: &str) -> Option<usize> {
-        ["master", "slave"].iter().position(|a| *a == n)
+    fn axes() -> Vec<AxisCommandLimits> {
+        ["master", "slave"]
+            .iter()
+            .map(|n| AxisCommandLimits {
+                name: n.to_string(),
+                velocity_limit_rad_s: 300.0,
+            })
+            .collect()
     }
 
     #[test]
     fn requests_parse() {
-        assert_eq!(parse_request("status", axes), Ok(Request::Status));
+        assert_eq!(parse_request("status", &axes()), Ok(Request::Status));
         assert_eq!(
-            parse_request(" mode  hold \n", axes),
+            parse_request(" mode  hold \n", &axes()),
             Ok(Request::Command(Command::SetMode(Mode::Hold)))
         );
         assert_eq!(
-            parse_request("estop", axes),
+            parse_request("estop", &axes()),
             Ok(Request::Command(Command::EStop))
         );
         assert_eq!(
-            parse_request("identify-velocity slave -12.5", axes),
+            parse_request("identify-velocity slave -12.5", &axes()),
             Ok(Request::Command(Command::IdentifyVelocity {
                 axis: 1,
                 omega_rad_s: Some(-12.5)
             }))
         );
         assert_eq!(
-            parse_request("identify-velocity master stop", axes),
+            parse_request("identify-velocity master stop", &axes()),
             Ok(Request::Command(Command::IdentifyVelocity {
                 axis: 0,
                 omega_rad_s: None
@@ -105,20 +128,32 @@ mod tests {
     #[test]
     fn bad_requests_say_why() {
         assert_eq!(
-            parse_request("mode fast", axes).unwrap_err().0,
+            parse_request("mode fast", &axes()).unwrap_err().0,
             "unknown mode `fast`; use idle, hold, bilateral or identify"
         );
-        assert!(parse_request("fly", axes)
+        assert!(parse_request("fly", &axes())
             .unwrap_err()
             .0
             .starts_with("unknown request `fly`"));
         assert_eq!(
-            parse_request("identify-velocity elbow 1", axes)
+            parse_request("identify-velocity elbow 1", &axes())
                 .unwrap_err()
                 .0,
             "no axis named `elbow`"
         );
-        assert!(parse_request("identify-velocity master nan", axes).is_err());
-        assert_eq!(parse_request("", axes).unwrap_err().0, "empty request");
+        assert!(parse_request("identify-velocity master nan", &axes()).is_err());
+        assert_eq!(parse_request("", &axes()).unwrap_err().0, "empty request");
+        // Commanded values stay inside the configured limits.
+        assert_eq!(
+            parse_request("identify-velocity master 1e308", &axes())
+                .unwrap_err()
+                .0,
+            "1e308 rad/s is not below master's velocity limit 300 rad/s \
+             (velocity-limit-rad-s); nothing was run"
+        );
+        assert!(parse_request("identify-velocity master -300", &axes()).is_err());
+        assert!(parse_request("identify-velocity master -299.5", &axes()).is_ok());
+        assert!(parse_request("debug-stall 10001", &axes()).is_err());
+        assert!(parse_request("debug-stall 10000", &axes()).is_ok());
     }
 }

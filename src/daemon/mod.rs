@@ -6,6 +6,7 @@
 //! thread ([`telemetry`]). The `rtobd` binary only parses arguments.
 
 pub mod control;
+pub mod instance;
 pub mod lifecycle;
 pub mod notify;
 pub mod run;

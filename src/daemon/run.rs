@@ -5,22 +5,31 @@
 //! or `--duration`. The main thread never touches the bus: it turns events into log
 //! lines, serves the control socket and watches for signals.
 
+use super::control::AxisCommandLimits;
 use super::lifecycle::{bring_up, take_down, with_configured_bus, OnBus};
 use super::notify::Notifier;
-use super::server::{ControlServer, SharedStatus};
+use super::server::{ControlServer, ServerSetup, SharedStatus};
 use super::setup::{cycle_parts, CycleParts};
 use super::telemetry::{start_telemetry, DropLog, StatusSnapshot, TelemetryCounters};
 use crate::bus::CanBus;
 use crate::config::{BusKind, Config};
 use crate::drive::AxisStatus;
 use crate::rt::sched::make_current_thread_realtime;
-use crate::rt::{describe_faults, Command, CommandRefusal, Event};
+use crate::rt::{describe_faults, Command, CommandRefusal, CommandRequest, EStopLine, Event};
 use crossbeam_channel::{bounded, Receiver};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tracing::{error, info, warn};
+
+/// Signals that stop the daemon safely (damping, then drives disabled, then exit 0).
+pub const STOP_SIGNALS: [i32; 4] = [
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGHUP,
+    signal_hook::consts::SIGQUIT,
+];
 
 /// Options of a daemon run.
 pub struct RunOptions {
@@ -42,8 +51,47 @@ pub fn run(opts: RunOptions) -> anyhow::Result<()> {
         }
     }
     let parts = cycle_parts(&cfg)?;
+    // One daemon per configuration and per CAN interface, decided before anything is
+    // touched; held until the run ends (the kernel releases it however we exit).
+    host_checks(&cfg)?;
+    let _instance = take_instance_lock(&cfg)?;
     let bus_cfg = cfg.clone();
     with_configured_bus(&bus_cfg, cfg.bus.sim_mode, DaemonJob { cfg, parts, opts })
+}
+
+/// The locks of a bus master with this configuration (the daemon's, and calibration's).
+pub fn take_instance_lock(cfg: &Config) -> anyhow::Result<super::instance::InstanceLock> {
+    let group_id = command_group_id(cfg)?;
+    let iface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
+    super::instance::acquire(&cfg.daemon.command_socket, iface, group_id)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// What the daemon checks on this host before it touches anything, short of taking its
+/// locks: the command group exists, and the control socket's directory is trusted (or
+/// can be created). `check-config` runs the same.
+pub fn host_checks(cfg: &Config) -> anyhow::Result<()> {
+    command_group_id(cfg)?;
+    let socket = &cfg.daemon.command_socket;
+    super::instance::check_private_dir(socket.parent().unwrap_or(std::path::Path::new("/")))
+        .map_err(|e| anyhow::anyhow!("[daemon] command-socket: {e}"))?;
+    Ok(())
+}
+
+/// `[daemon] command-group`'s id; an error if the group does not exist.
+pub fn command_group_id(cfg: &Config) -> anyhow::Result<Option<u32>> {
+    cfg.daemon
+        .command_group
+        .as_deref()
+        .map(|g| {
+            super::server::group_id(g).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "[daemon] command-group: group `{g}` does not exist on this system; \
+                     create it (groupadd {g}) or remove the key"
+                )
+            })
+        })
+        .transpose()
 }
 
 struct DaemonJob {
@@ -65,6 +113,13 @@ fn run_on<B: CanBus + Send + 'static>(
     parts: CycleParts,
     opts: RunOptions,
 ) -> anyhow::Result<()> {
+    let (status_tx, status_rx) = bounded::<StatusSnapshot>(16);
+    let counters = Arc::new(TelemetryCounters::default());
+    // Shared memory first: its ports are created (and checked: another daemon with the
+    // same service names is refused here) before the bus is touched.
+    let (telemetry, publisher) = start_telemetry(&cfg, status_tx, counters.clone())?;
+    let ipc = &cfg.ipc;
+    info!(estimates = %ipc.estimate_service, status = %ipc.status_service, "shared-memory services up");
     bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns())?;
     for s in &parts.cia402_startup {
         info!(
@@ -72,22 +127,32 @@ fn run_on<B: CanBus + Send + 'static>(
             "CiA 402 drive configured (CST, PDOs, heartbeats, watchdog)"
         );
     }
-    let (cmd_tx, cmd_rx) = bounded::<Command>(64);
+    let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(64);
     let (ev_tx, ev_rx) = bounded::<Event>(4096);
-    let (status_tx, status_rx) = bounded::<StatusSnapshot>(16);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let counters = Arc::new(TelemetryCounters::default());
     let shared = Arc::new(SharedStatus::new(names.clone(), counters.clone()));
-    let server = ControlServer::start(
-        &cfg.daemon.command_socket,
-        cfg.daemon.command_group.as_deref(),
-        names.clone(),
-        cmd_tx.clone(),
-        shared.clone(),
-    )?;
-    // SIGINT / SIGTERM set a flag the main loop polls (signal-hook: async-signal-safe).
+    let estop = Arc::new(EStopLine::default());
+    let server = ControlServer::start(ServerSetup {
+        path: cfg.daemon.command_socket.clone(),
+        group_id: command_group_id(&cfg)?,
+        axes: cfg
+            .axes
+            .iter()
+            .map(|a| AxisCommandLimits {
+                name: a.name.clone(),
+                velocity_limit_rad_s: a.limits.velocity_max_rad_s,
+            })
+            .collect(),
+        commands: cmd_tx.clone(),
+        estop: estop.clone(),
+        status: shared.clone(),
+        debug_commands: std::env::var_os("RTOBD_DEBUG_COMMANDS").is_some(),
+    })?;
+    // SIGINT, SIGTERM, SIGHUP (the terminal went away) and SIGQUIT all mean the same
+    // safe stop: they set a flag the main loop polls (signal-hook: async-signal-safe).
+    // SIGPIPE is ignored by the Rust runtime: a vanished client is an EPIPE error.
     let signalled = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+    for sig in STOP_SIGNALS {
         signal_hook::flag::register(sig, Arc::clone(&signalled))?;
     }
     let (ready_tx, ready_rx) = bounded::<Result<Vec<String>, String>>(1);
@@ -96,10 +161,6 @@ fn run_on<B: CanBus + Send + 'static>(
     let require_rt = cfg.daemon.require_realtime;
     let start_mode = parts.start_mode;
     let rt_cmd_tx = cmd_tx.clone();
-    // Shared memory: ports are created (and checked) now, before anything is powered.
-    let (telemetry, publisher) = start_telemetry(&cfg, status_tx, counters.clone())?;
-    let ipc = &cfg.ipc;
-    info!(estimates = %ipc.estimate_service, status = %ipc.status_service, "shared-memory services up");
     let rt = std::thread::Builder::new()
         .name("rtobd-rt".into())
         .spawn(move || {
@@ -110,6 +171,7 @@ fn run_on<B: CanBus + Send + 'static>(
             }
             let _ = ready_tx.send(Ok(report.refusals));
             let mut cycle = parts.build_cycle(bus, telemetry, cmd_rx, ev_tx);
+            cycle.use_estop_line(estop);
             cycle.enable_drives();
             let n = parts.axes.len();
             let mut start_mode_sent = false;
@@ -122,7 +184,9 @@ fn run_on<B: CanBus + Send + 'static>(
                             .is_some_and(|f| f.status == AxisStatus::Enabled)
                     })
                 {
-                    start_mode_sent = rt_cmd_tx.try_send(Command::SetMode(start_mode)).is_ok();
+                    start_mode_sent = rt_cmd_tx
+                        .try_send(Command::SetMode(start_mode).into())
+                        .is_ok();
                 }
             }
             cycle.safe_shutdown((parts.stop.stop_cycles + 1000).max(2000));
@@ -164,7 +228,7 @@ fn run_on<B: CanBus + Send + 'static>(
         if stop_now && !shutdown_sent {
             info!("stopping: safe stop, then drives disabled");
             notifier.stopping();
-            shutdown_sent = cmd_tx.send(Command::Shutdown).is_ok();
+            shutdown_sent = cmd_tx.send(Command::Shutdown.into()).is_ok();
         }
         drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
         while let Ok(s) = status_rx.try_recv() {
@@ -240,8 +304,12 @@ fn drain_events(
 ) {
     while let Ok(e) = rx.try_recv() {
         match e {
-            Event::CommandDone { command, result } => {
-                server.reply(command, result);
+            Event::CommandDone {
+                id,
+                command,
+                result,
+            } => {
+                server.reply(id, result);
                 if let Err(r) = result {
                     warn!(?command, "command refused: {}", refusal_text(r));
                 }
@@ -307,6 +375,9 @@ fn drain_events(
 
 pub fn refusal_text(r: CommandRefusal) -> String {
     match r {
+        CommandRefusal::Expired => {
+            "expired: it reached the real-time loop after its deadline and did not run".into()
+        }
         CommandRefusal::Faulted => {
             "faulted: only clear-fault, estop and shutdown are accepted".into()
         }

@@ -9,8 +9,8 @@ use crate::drive::mit::MitFlavor;
 use crate::drive::{AnyDrive, ProtocolKind};
 use crate::model::GravityModel;
 use crate::rt::{
-    AxisLimits, AxisSpec, Command, Controller, Cycle, CycleConfig, Event, Mode, PairSpec, StopSpec,
-    Telemetry,
+    AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, Mode, PairSpec,
+    StopSpec, Telemetry,
 };
 use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
 use crossbeam_channel::{Receiver, Sender};
@@ -44,7 +44,7 @@ impl CycleParts {
         &self,
         bus: B,
         telemetry: T,
-        commands: Receiver<Command>,
+        commands: Receiver<CommandRequest>,
         events: Sender<Event>,
     ) -> Cycle<B, T> {
         let controller = Controller::new(&self.axes, &self.pairs, self.stop, self.blend_cycles);

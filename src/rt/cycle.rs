@@ -7,6 +7,7 @@
 //! `try_send`; a full event channel drops the event and counts it.
 
 use super::controller::{AxisOutput, Controller, Mode};
+use super::estop::EStopLine;
 use super::histogram::Histogram;
 use super::safety::{fault, AxisLimits, AxisObservation, AxisSupervisor, FaultLatch};
 use crate::bus::{BusEvent, CanBus};
@@ -18,6 +19,7 @@ use crate::drive::{
 };
 use crate::wire::MAX_AXES;
 use crossbeam_channel::{Receiver, Sender, TrySendError};
+use std::sync::Arc;
 
 /// Commands to the real-time thread.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,9 +44,36 @@ pub enum Command {
     Shutdown,
 }
 
+/// A command as the loop receives it: with the sender's number for matching the answer,
+/// and the time after which it must not run any more.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandRequest {
+    /// The sender's number; comes back in [`Event::CommandDone`].
+    pub id: u64,
+    pub command: Command,
+    /// CLOCK_MONOTONIC ns after which the loop refuses the command
+    /// ([`CommandRefusal::Expired`]) instead of running it, so that a sender that stopped
+    /// waiting can say it did not run. None: no deadline.
+    pub expires_at_ns: Option<u64>,
+}
+
+impl From<Command> for CommandRequest {
+    /// Number 0, no deadline.
+    fn from(command: Command) -> Self {
+        Self {
+            id: 0,
+            command,
+            expires_at_ns: None,
+        }
+    }
+}
+
 /// Why a command was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CommandRefusal {
+    /// It reached the loop after its deadline ([`CommandRequest::expires_at_ns`]) and
+    /// did not run.
+    Expired,
     /// Faulted: only clear-fault, e-stop and shutdown are accepted.
     Faulted,
     /// The fault's cause is still present (its flags).
@@ -58,6 +87,8 @@ pub enum CommandRefusal {
 pub enum Event {
     /// Reply to a command, in order.
     CommandDone {
+        /// [`CommandRequest::id`].
+        id: u64,
         command: Command,
         result: Result<(), CommandRefusal>,
     },
@@ -238,8 +269,9 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     theta: Vec<Option<f64>>,
     frames: Vec<CanFrame>,
     stats: LoopStats,
-    commands: Receiver<Command>,
+    commands: Receiver<CommandRequest>,
     events: Sender<Event>,
+    estop: Arc<EStopLine>,
     next_deadline_ns: u64,
     last_host_heartbeat_ns: u64,
     started_ns: u64,
@@ -268,7 +300,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         config: CycleConfig,
         drives: Vec<(AnyDrive, AxisLimits)>,
         controller: Controller,
-        commands: Receiver<Command>,
+        commands: Receiver<CommandRequest>,
         events: Sender<Event>,
     ) -> Self {
         let timeout_us = config.drive_heartbeat_timeout_ns / 1000;
@@ -322,6 +354,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             },
             commands,
             events,
+            estop: Arc::default(),
             next_deadline_ns: now + config.period_ns,
             last_host_heartbeat_ns: 0,
             started_ns: now,
@@ -365,6 +398,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
 
     pub fn stop_requested(&self) -> bool {
         self.stop_requested
+    }
+
+    /// Take stop requests from `line` (the control socket's), which reaches this loop
+    /// whatever else is queued.
+    pub fn use_estop_line(&mut self, line: Arc<EStopLine>) {
+        self.estop = line;
     }
 
     /// Command axis `axis` in identify mode for the following cycles (the calibration
@@ -419,8 +458,18 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
     }
 
-    fn handle_command(&mut self, c: Command) {
+    fn handle_command(&mut self, request: CommandRequest) {
+        let c = request.command;
+        let expired = request
+            .expires_at_ns
+            .is_some_and(|t| crate::bus::monotonic_now_ns() > t);
         let result = match c {
+            // A stop is never refused, however late.
+            Command::EStop => {
+                self.raise(fault::ESTOP, None);
+                Ok(())
+            }
+            _ if expired => Err(CommandRefusal::Expired),
             Command::SetMode(m) if !self.latch.is_faulted() && m != Mode::FaultStop => {
                 let from = self.controller.mode();
                 self.controller.set_mode(m);
@@ -441,10 +490,6 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                     Err(CommandRefusal::NotApplicable)
                 }
             }
-            Command::EStop => {
-                self.raise(fault::ESTOP, None);
-                Ok(())
-            }
             Command::InjectFault(flags) => {
                 self.raise(flags, None);
                 Ok(())
@@ -459,7 +504,11 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 Ok(())
             }
         };
-        self.emit(Event::CommandDone { command: c, result });
+        self.emit(Event::CommandDone {
+            id: request.id,
+            command: c,
+            result,
+        });
     }
 
     fn clear_fault(&mut self) -> Result<(), CommandRefusal> {
@@ -573,6 +622,10 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         } else {
             self.overruns_in_row = 0;
             self.next_deadline_ns += period;
+        }
+        if let Some(n) = self.estop.pending() {
+            self.raise(fault::ESTOP, None);
+            self.estop.acknowledge(n);
         }
         while let Ok(c) = self.commands.try_recv() {
             self.handle_command(c);

@@ -8,6 +8,7 @@
 
 pub mod bringup;
 pub mod cycle;
+pub mod estop;
 pub mod histogram;
 pub mod sched;
 
@@ -17,7 +18,9 @@ pub use controller::{
     exact_axis_spec, AxisOutput, AxisSpec, Controller, IdentifyCommand, Mode, PairSpec, StopSpec,
 };
 pub use cycle::{
-    Command, CommandRefusal, Cycle, CycleConfig, Event, LoopStats, NoTelemetry, Telemetry,
+    Command, CommandRefusal, CommandRequest, Cycle, CycleConfig, Event, LoopStats, NoTelemetry,
+    Telemetry,
 };
+pub use estop::EStopLine;
 pub use histogram::Histogram;
 pub use safety::{describe_faults, fault, AxisLimits, AxisObservation, AxisSupervisor, FaultLatch};

@@ -6,7 +6,7 @@ use rtobd::bus::CanBus;
 use rtobd::config::Config;
 use rtobd::daemon::lifecycle::bring_up;
 use rtobd::daemon::setup::cycle_parts;
-use rtobd::rt::{AxisSpec, Command, Cycle, Event, NoTelemetry};
+use rtobd::rt::{AxisSpec, CommandRequest, Cycle, Event, NoTelemetry};
 use rtobd::sim::Environment;
 
 /// config/sim.toml in free motion.
@@ -26,13 +26,13 @@ pub fn cycle_on<B: CanBus>(
     cfg: &Config,
 ) -> (
     Cycle<B, NoTelemetry>,
-    Sender<Command>,
+    Sender<CommandRequest>,
     Receiver<Event>,
     Vec<AxisSpec>,
 ) {
     let parts = cycle_parts(cfg).unwrap();
     bring_up(&mut bus, &parts, 200_000_000).unwrap();
-    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
+    let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(16);
     let (ev_tx, ev_rx) = bounded::<Event>(100_000);
     let cycle = parts.build_cycle(bus, NoTelemetry, cmd_rx, ev_tx);
     (cycle, cmd_tx, ev_rx, parts.axes)

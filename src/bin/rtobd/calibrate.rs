@@ -29,7 +29,7 @@ use rtobd::model::{FrictionParams, GravityModel};
 use rtobd::observer::RtobModel;
 use rtobd::plot::{write_png_against, Panel, Series};
 use rtobd::rt::sched::make_current_thread_realtime;
-use rtobd::rt::{Command, Event};
+use rtobd::rt::{CommandRequest, Event};
 use rtobd::sim::Environment;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -201,13 +201,14 @@ pub fn run(args: CalibrateArgs, config: Option<PathBuf>) -> anyhow::Result<()> {
                 names.join(", ")
             )
         })?;
-    if std::os::unix::net::UnixStream::connect(&cfg.daemon.command_socket).is_ok() {
-        bail!(
-            "rtobd is running (its control socket {} answers) and owns the bus; stop it first \
-             (`systemctl stop rtobd`), calibrate, then start it again",
-            cfg.daemon.command_socket.display()
-        );
-    }
+    // The daemon's own locks: while it (or another calibration) owns the bus, nothing here
+    // touches it; held until calibration ends.
+    let _instance = rtobd::daemon::run::take_instance_lock(&cfg).map_err(|e| {
+        anyhow::anyhow!(
+            "rtobd is running and owns the bus ({e:#}); stop it first (`systemctl stop \
+             rtobd`), calibrate, then start it again"
+        )
+    })?;
     if cfg.bus.kind == BusKind::Sim {
         for a in &mut cfg.axes {
             a.sim.environment = Environment::default();
@@ -333,7 +334,7 @@ fn on_bus<B: CanBus>(
             eprintln!("warning: {r}; the loop runs without real-time guarantees");
         }
     }
-    let (cmd_tx, cmd_rx) = bounded::<Command>(16);
+    let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(16);
     let (ev_tx, ev_rx) = bounded::<Event>(256);
     // Estimates and status go to shared memory as in the daemon, so `rtob-log` can
     // record a calibration run (published from their own thread, never blocking here).

@@ -124,6 +124,11 @@ fn main() -> anyhow::Result<()> {
         }
         Some(Cmd::CheckConfig { file }) => match rtobd::config::Config::load(&file) {
             Ok(cfg) => {
+                // The daemon's own checks of this host, so that what passes here starts.
+                if let Err(e) = rtobd::daemon::run::host_checks(&cfg) {
+                    eprintln!("{}: {e:#}", file.display());
+                    std::process::exit(1);
+                }
                 print!("{}", rtobd::config::report(&cfg));
                 Ok(())
             }
