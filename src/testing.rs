@@ -80,6 +80,10 @@ pub struct RigBuilder {
     /// SDO timeout of the bring-up, ns.
     pub sdo_timeout_ns: u64,
     pub overrun_storm: u32,
+    /// The simulated CiA 402 drives' boot time (power-on or reset to boot-up), us.
+    pub boot_time_us: u64,
+    /// How long the bring-up waits for a boot-up message, ms.
+    pub boot_timeout_ms: u32,
 }
 
 impl RigBuilder {
@@ -107,6 +111,8 @@ impl RigBuilder {
             drive_clock: DriveClock::Wall,
             pair: false,
             sdo_timeout_ns: 50_000_000,
+            boot_time_us: 0,
+            boot_timeout_ms: 2000,
             overrun_storm: 50,
         }
     }
@@ -145,6 +151,7 @@ impl RigBuilder {
             cycle_period_us: self.period_us as u32,
             rpdo_timeout_ms: self.drive_watchdog_ms,
             disable_unused_pdos: true,
+            boot_timeout_ms: self.boot_timeout_ms,
         }
     }
 
@@ -165,6 +172,7 @@ impl RigBuilder {
                             plant,
                         );
                         (c.nominal, c.environment) = (nominal, environment);
+                        c.boot_time_us = self.boot_time_us;
                         Box::new(SimCia402Drive::new(c).expect("valid simulated drive"))
                             as Box<dyn SimDrive + Send>
                     }

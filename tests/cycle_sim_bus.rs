@@ -358,3 +358,39 @@ fn expired_commands_do_not_run_and_estops_always_latch() {
         }
     )));
 }
+
+/// A drive that takes 300 ms to boot after the reset is waited for (its boot-up message),
+/// though each SDO may take only 50 ms: without the wait the first SDO of the plan would
+/// time out against the initialising drive. A drive that never boots within the bound is
+/// a clear error.
+#[test]
+fn bring_up_waits_for_a_slow_drive_to_boot_and_bounds_the_wait() {
+    use rtobd::bus::CanBus;
+    use rtobd::rt::bringup::{bring_up_cia402, BringupError};
+    let mut b = RigBuilder::cia402(&[1]);
+    b.boot_time_us = 300_000;
+    let mut bus = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
+    // Powered on now: still initialising when the bring-up starts.
+    bus.sleep_until(1_000_000);
+    let t0 = bus.now_ns();
+    bring_up_cia402(&mut bus, &b.startup(1), b.sdo_timeout_ns).unwrap();
+    let waited_ns = bus.now_ns() - t0;
+    assert!(
+        (300_000_000..400_000_000).contains(&waited_ns),
+        "waited {waited_ns} ns for the 300 ms boot, then configured"
+    );
+    let mut r = b.build_sim(NoTelemetry);
+    r.cycle.enable_drives();
+    r.run(200);
+    assert!(
+        r.cycle.bus.truth(0).unwrap().enabled,
+        "configured and enabled"
+    );
+
+    b.boot_timeout_ms = 100;
+    let mut bus = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
+    assert_eq!(
+        bring_up_cia402(&mut bus, &b.startup(1), b.sdo_timeout_ns),
+        Err(BringupError::NoBootUp(100))
+    );
+}

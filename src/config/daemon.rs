@@ -68,6 +68,9 @@ pub struct BusSettings {
     pub bus_load_warn_fraction: f64,
     /// How long one SDO transfer of the drive bring-up may take, ms.
     pub sdo_timeout_ms: u32,
+    /// How long the bring-up waits for a drive's boot-up message after NMT reset
+    /// communication, ms.
+    pub boot_timeout_ms: u32,
     /// Whose clock the drives' samples follow.
     pub drive_clock: DriveClock,
 }
@@ -267,6 +270,16 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
                 10,
                 10_000,
                 "give the SDO answer timeout in ms, e.g. 200 (slow drives or hosts: more)",
+            )
+        })? as u32,
+        boot_timeout_ms: raw.boot_timeout_ms.map_or(Ok(2000), |v| {
+            int(
+                &p("boot-timeout-ms"),
+                v,
+                10,
+                60_000,
+                "give how long a drive may take to boot after a reset, ms, e.g. 2000 (drives \
+                 take tens to hundreds of ms)",
             )
         })? as u32,
         drive_clock: drive_clock(raw, kind, sim_mode)?,

@@ -60,6 +60,7 @@ pub struct RawBus {
     pub sim_mode: Option<SimMode>,
     pub bus_load_warn: Option<f64>,
     pub sdo_timeout_ms: Option<i64>,
+    pub boot_timeout_ms: Option<i64>,
     pub drive_clock: Option<RawDriveClock>,
 }
 

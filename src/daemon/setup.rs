@@ -105,6 +105,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
                 cycle_period_us: (1e6 / loop_hz).round() as u32,
                 rpdo_timeout_ms: cfg.safety.drive_watchdog_ms,
                 disable_unused_pdos: true,
+                boot_timeout_ms: cfg.bus.boot_timeout_ms,
             });
         }
     }

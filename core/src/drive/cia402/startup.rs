@@ -75,6 +75,9 @@ pub struct CstStartupConfig {
     /// Also disable RPDO2..4 and TPDO3..4 (COB-ID bit 31) so default mappings do not load
     /// the bus. Drives that lack those objects abort with 0x06020000; then leave it off.
     pub disable_unused_pdos: bool,
+    /// How long the drive may take from NMT reset communication to its boot-up message,
+    /// ms (real drives: tens to hundreds of ms; bring-up waits for it, bounded).
+    pub boot_timeout_ms: u32,
 }
 
 /// Why a startup plan could not be built.
@@ -202,6 +205,7 @@ mod tests {
             cycle_period_us: 1000,
             rpdo_timeout_ms: 0,
             disable_unused_pdos: false,
+            boot_timeout_ms: 2000,
         }
     }
 

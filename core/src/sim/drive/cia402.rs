@@ -102,6 +102,10 @@ pub struct SimCia402Config {
     /// A holding brake, controlled by the power state machine as real drives do:
     /// engaged outside Operation enabled (and at power-on), released on entering it.
     pub holding_brake: bool,
+    /// Time from power-on or an NMT reset to the boot-up message, us; the drive answers
+    /// nothing meanwhile, as a real one initialising does (they take tens to hundreds of
+    /// ms). 0: at once.
+    pub boot_time_us: u64,
 }
 
 impl SimCia402Config {
@@ -127,6 +131,7 @@ impl SimCia402Config {
             max_step_us: 1000,
             identity: Identity::SIM,
             holding_brake: false,
+            boot_time_us: 0,
         }
     }
 }
@@ -172,6 +177,8 @@ pub struct SimCia402Drive {
     plant: Plant,
     truth: Truth,
     booted: bool,
+    /// Initialising after power-on or a reset until then (no boot-up sent yet), us.
+    booting_until_us: Option<u64>,
     now_us: u64,
     nmt: NmtState,
     state: PowerState,
@@ -236,6 +243,7 @@ impl SimCia402Drive {
             plant,
             truth,
             booted: false,
+            booting_until_us: None,
             now_us: 0,
             nmt: NmtState::BootUp,
             state: PowerState::NotReadyToSwitchOn,
@@ -450,6 +458,10 @@ impl SimDrive for SimCia402Drive {
 
     fn receive(&mut self, now_us: u64, frame: &CanFrame, out: &mut FrameQueue) {
         self.step_to(now_us, out);
+        if self.booting_until_us.is_some() {
+            // Initialising: deaf to everything, NMT included.
+            return;
+        }
         let id = frame.id();
         let node = self.cfg.node;
         if id == u32::from(COB_NMT) {

@@ -21,7 +21,23 @@ use crate::sim::drive::FrameQueue;
 impl SimCia402Drive {
     // --- power-on, NMT -------------------------------------------------------------
 
+    /// Power-on or reset: initialise, then the boot-up message ([`Self::finish_boot`])
+    /// at once or after the configured boot time.
     pub(super) fn boot(&mut self, out: &mut FrameQueue) {
+        if self.cfg.boot_time_us > 0 {
+            self.nmt = NmtState::BootUp;
+            self.next_heartbeat_us = None;
+            self.pending = [None; 4];
+            self.booting_until_us = Some(self.now_us.saturating_add(self.cfg.boot_time_us));
+        } else {
+            self.finish_boot(out);
+        }
+    }
+
+    /// Initialisation done: pre-operational, boot-up message, heartbeat and PDOs from the
+    /// object dictionary.
+    pub(super) fn finish_boot(&mut self, out: &mut FrameQueue) {
+        self.booting_until_us = None;
         self.nmt = NmtState::PreOperational;
         self.tpdo_sync_count = [0; 4];
         self.pending = [None; 4];

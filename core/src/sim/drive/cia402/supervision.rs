@@ -120,12 +120,18 @@ impl SimCia402Drive {
         if let Some(t) = self.next_heartbeat_us {
             consider(t);
         }
+        if let Some(t) = self.booting_until_us {
+            consider(t);
+        }
         next
     }
 
     /// Run the time-driven checks at `self.now_us`.
     pub(super) fn time_checks(&mut self, out: &mut FrameQueue) {
         let now = self.now_us;
+        if self.booting_until_us.is_some_and(|t| now >= t) {
+            self.finish_boot(out);
+        }
         if self.state == PowerState::OperationEnabled {
             if self.sync_missing() {
                 self.raise_fault(EMCY_COMMUNICATION, cause::SYNC, [1, 0, 0, 0, 0], out);

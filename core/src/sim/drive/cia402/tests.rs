@@ -158,6 +158,7 @@ impl Rig {
             cycle_period_us: 1000,
             rpdo_timeout_ms: 5,
             disable_unused_pdos: true,
+            boot_timeout_ms: 2000,
         })
         .unwrap();
         for req in plan {
