@@ -630,7 +630,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         while let Ok(c) = self.commands.try_recv() {
             self.handle_command(c);
         }
-        self.exchange(deadline.max(woke));
+        // The exchange is stamped when its SYNC leaves, not when the loop woke: whatever
+        // delayed it since (a command, a preemption) passed for the joints too, and a
+        // sample stamped earlier than it was taken reads the joints' motion meanwhile as
+        // one period's.
+        let sync_at = deadline.max(self.bus.now_ns());
+        self.exchange(sync_at);
         self.compute_and_send(woke);
         self.stats
             .compute
