@@ -373,41 +373,49 @@ fn notifies_ready_and_watchdog_only_while_the_loop_runs() {
     // Keep-alive every WATCHDOG_USEC/2 = 100 ms: about 10 in 1-2 s.
     assert!(keepalives >= 5, "keep-alives while running: {keepalives}");
 
-    // Stall the real-time thread for 3 s: the keep-alives stop. The window is placed
-    // from the stall's end (rtobctl returns after it), not from when the request was
-    // sent: on a loaded host, starting rtobctl alone can take hundreds of ms. It starts
-    // 500 ms after the latest possible stall start (keep-alives stop within about two
-    // status periods, 200 ms) and ends 800 ms before rtobctl returned (the answer's way
-    // back), so keep-alives from before and after the stall fall outside it.
+    // Stall the real-time thread for 3 s: the keep-alives stop. Judged by the longest gap
+    // between keep-alives while the stall runs, not by a time window: datagrams are
+    // timed when this test reads them, which a loaded host delays; a delay shortens a
+    // gap by at most itself, and keep-alives that went on through the stall would leave
+    // none longer than their 100 ms period.
     let socket = d.socket.clone();
     let stall = std::thread::spawn(move || {
-        let out = Command::new(env!("CARGO_BIN_EXE_rtobctl"))
+        Command::new(env!("CARGO_BIN_EXE_rtobctl"))
             .args(["--socket", &socket, "debug-stall", "3000"])
             .output()
-            .unwrap();
-        (out, Instant::now())
+            .unwrap()
     });
     let mut during = Vec::new();
     while !stall.is_finished() {
         during.extend(collect(Duration::from_millis(100)));
     }
-    let (out, returned) = stall.join().unwrap();
+    let out = stall.join().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let window = (returned - Duration::from_millis(2500))..(returned - Duration::from_millis(800));
-    assert!(
-        !during
-            .iter()
-            .any(|(t, m)| m.trim_end() == "WATCHDOG=1" && window.contains(t)),
-        "no keep-alive while stalled ({window:?}): {during:?}"
-    );
     let after = collect(Duration::from_secs(1));
     assert!(
         after.iter().any(|(_, m)| m.trim_end() == "WATCHDOG=1"),
         "keep-alives resume: {after:?}"
+    );
+    // Keep-alives from before, during and after the stall, in order of arrival.
+    let times: Vec<Instant> = first
+        .iter()
+        .chain(&during)
+        .chain(&after)
+        .filter(|(_, m)| m.trim_end() == "WATCHDOG=1")
+        .map(|(t, _)| *t)
+        .collect();
+    let longest_gap = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .max()
+        .unwrap_or_default();
+    assert!(
+        longest_gap >= Duration::from_millis(1500),
+        "no keep-alive while stalled: longest gap {longest_gap:?} in {during:?}"
     );
 }
 

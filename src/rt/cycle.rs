@@ -630,12 +630,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         while let Ok(c) = self.commands.try_recv() {
             self.handle_command(c);
         }
-        // The exchange is stamped when its SYNC leaves, not when the loop woke: whatever
-        // delayed it since (a command, a preemption) passed for the joints too, and a
-        // sample stamped earlier than it was taken reads the joints' motion meanwhile as
-        // one period's.
-        let sync_at = deadline.max(self.bus.now_ns());
-        self.exchange(sync_at);
+        self.exchange(deadline.max(woke));
         self.compute_and_send(woke);
         self.stats
             .compute
@@ -663,12 +658,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             a.got_position = false;
         }
         let prev_sync = self.prev_sync_ns;
-        // This exchange's time on the drives' clock (what samples are stamped with).
         self.exchanges += 1;
-        let sync_ns = match self.config.drive_clock {
-            DriveClock::Wall => start_ns,
-            DriveClock::SyncLocked => self.exchanges * self.config.period_ns,
-        };
         for _ in 0..4 * self.axes.len() + 8 {
             match self.bus.receive(0) {
                 Ok(Some(ev)) => self.consume_event(ev, prev_sync),
@@ -683,6 +673,15 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 a.got_feedback = 0;
             }
         }
+        // This exchange's time on the drives' clock (what samples are stamped with): on
+        // the host's clock, when the SYNC leaves, not when the loop woke. Whatever delayed
+        // it since (commands, a preemption) passed for the joints too, and a sample stamped
+        // earlier than it was taken reads their motion meanwhile as one period's.
+        let start_ns = start_ns.max(self.bus.now_ns());
+        let sync_ns = match self.config.drive_clock {
+            DriveClock::Wall => start_ns,
+            DriveClock::SyncLocked => self.exchanges * self.config.period_ns,
+        };
         self.frames.clear();
         if self.axes.iter().any(|a| a.heartbeat.is_some()) {
             self.frames.push(encode_sync());
