@@ -165,7 +165,7 @@ fn run_on<B: CanBus + Send + 'static>(
         .name("rtobd-rt".into())
         .spawn(move || {
             let report = make_current_thread_realtime(prio, &cpus);
-            if require_rt && !(report.fifo && report.memory_locked) {
+            if require_rt && !report.all_granted(&cpus) {
                 let _ = ready_tx.send(Err(report.refusals.join("; ")));
                 return None;
             }

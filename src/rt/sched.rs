@@ -60,3 +60,11 @@ pub fn make_current_thread_realtime(priority: u8, cpus: &[usize]) -> SchedReport
     }
     r
 }
+
+impl SchedReport {
+    /// Everything asked for was granted: SCHED_FIFO, locked memory, and the affinity when
+    /// CPUs were given (what `[daemon] require-realtime = true` requires).
+    pub fn all_granted(&self, cpus: &[usize]) -> bool {
+        self.fifo && self.memory_locked && (cpus.is_empty() || self.affinity)
+    }
+}
