@@ -725,7 +725,8 @@ fn sighup_and_sigquit_stop_safely() {
 }
 
 /// Clients that misbehave never take the stop button away: 40 idle connections, one
-/// that sends 1 MiB and never reads, one that sends its request a byte every 200 ms.
+/// that sends 1 MiB and never reads, one that sends its request a byte every 400 ms
+/// (4 s for the line, past the server's 3 s request deadline).
 /// Meanwhile `status` answers and `estop` latches; the slow request never runs.
 #[test]
 fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_runs() {
@@ -749,7 +750,7 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
             if s.write_all(&[*b]).is_err() {
                 break;
             }
-            std::thread::sleep(Duration::from_millis(200));
+            std::thread::sleep(Duration::from_millis(400));
         }
         let mut reply = String::new();
         let _ = s.read_to_string(&mut reply);
@@ -768,7 +769,7 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
     }
     let reply = slow.join().unwrap();
     assert!(
-        reply.contains("request not complete within 1 s; nothing was run"),
+        reply.contains("request not complete within 3 s; nothing was run"),
         "{reply:?}"
     );
     std::thread::sleep(Duration::from_millis(300));
@@ -788,10 +789,19 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
     d.wait_for("FAULT: emergency stop", Duration::from_secs(2));
     flood.join().unwrap();
     drop(idle);
-    // The flood was answered and cut off, not executed.
+    // The flood was answered and cut off, not executed; the status (10 Hz) shows the
+    // latched stop once its next snapshot is out.
     let (ok, text) = d.ctl("stats");
     assert!(ok, "{text}");
-    assert_eq!(d.field("status", "faults:"), "emergency stop");
+    let end = Instant::now() + Duration::from_secs(5);
+    while d.field("status", "faults:") != "emergency stop" {
+        assert!(
+            Instant::now() < end,
+            "status never showed the e-stop\n{}",
+            d.drain()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// A commanded value beyond the configured limits is refused with the limit named.

@@ -176,8 +176,9 @@ fn axis_names(reply: &str) -> Vec<String> {
 }
 
 /// The users a real rtobd runs as: root, whoever runs rtobctl, and the packaged
-/// service's `rtobd` user.
-fn trusted_daemon_uid(uid: u32) -> bool {
+/// service's `rtobd` user. Looked up before connecting: the user database can be slow
+/// (NSS modules), and the daemon gives a connection a bounded time to send its request.
+fn trusted_daemon_uids() -> [Option<u32>; 3] {
     // SAFETY: plain getter.
     let me = unsafe { libc::geteuid() };
     let service = c"rtobd";
@@ -186,16 +187,18 @@ fn trusted_daemon_uid(uid: u32) -> bool {
         let p = libc::getpwnam(service.as_ptr());
         (!p.is_null()).then(|| (*p).pw_uid)
     };
-    uid == 0 || uid == me || Some(uid) == service_uid
+    [Some(0), Some(me), service_uid]
 }
 
 /// One request line, one reply; only to a daemon running as a trusted user (the kernel
 /// names the socket's server: `SO_PEERCRED`), so a socket another user put in its place
 /// never receives an e-stop that then "succeeds".
 fn exchange(socket: &std::path::Path, request: &str) -> Result<String, String> {
+    let trusted = trusted_daemon_uids();
+    let line = format!("{request}\n");
     let mut stream = UnixStream::connect(socket).map_err(|e| format!("cannot reach rtobd: {e}"))?;
     match rtobd::daemon::server::peer(&stream) {
-        Some(c) if trusted_daemon_uid(c.uid) => {}
+        Some(c) if trusted.contains(&Some(c.uid)) => {}
         Some(c) => {
             return Err(format!(
                 "the socket is served by uid {} (PID {}), which is not root, you or the \
@@ -213,8 +216,8 @@ fn exchange(socket: &std::path::Path, request: &str) -> Result<String, String> {
         .unwrap_or(0);
     let _ = stream.set_read_timeout(Some(Duration::from_millis(5000 + stall_ms)));
     stream
-        .write_all(format!("{request}\n").as_bytes())
-        .map_err(|_| "could not send the request".to_string())?;
+        .write_all(line.as_bytes())
+        .map_err(|e| format!("could not send the request ({e})"))?;
     let _ = stream.shutdown(std::net::Shutdown::Write);
     let mut reply = String::new();
     if stream.read_to_string(&mut reply).is_err() || reply.is_empty() {

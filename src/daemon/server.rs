@@ -35,8 +35,11 @@ use std::time::{Duration, Instant};
 pub const MAX_CONNECTIONS: usize = 32;
 /// Longest request line (the longest valid one is well under 100 bytes).
 pub const MAX_REQUEST_BYTES: usize = 256;
-/// From connecting to the end of the request line.
-pub const REQUEST_DEADLINE: Duration = Duration::from_secs(1);
+/// From connecting to the end of the request line. A client sends its line at once; the
+/// bound is generous for a starved client process (an emulated VM whose cores the
+/// real-time threads keep busy), and costs the stop button nothing: connections are
+/// served together.
+pub const REQUEST_DEADLINE: Duration = Duration::from_secs(3);
 /// From the reply being ready to the client having read it.
 pub const REPLY_DEADLINE: Duration = Duration::from_secs(1);
 /// After this, a command that has not reached the loop is refused by it, not run.
