@@ -289,6 +289,17 @@ pub struct Rig<B: CanBus, T: Telemetry> {
     pub events: Receiver<Event>,
 }
 
+/// The commands that move axis `axis` at `omega_rad_s` in identify mode, in order.
+pub fn identify_commands(axis: usize, omega_rad_s: f64) -> [Command; 2] {
+    [
+        Command::SetMode(crate::rt::Mode::Identify),
+        Command::IdentifyVelocity {
+            axis,
+            omega_rad_s: Some(omega_rad_s),
+        },
+    ]
+}
+
 impl<B: CanBus, T: Telemetry> Rig<B, T> {
     /// Run `cycles` cycles.
     pub fn run(&mut self, cycles: usize) {
@@ -307,6 +318,13 @@ impl<B: CanBus, T: Telemetry> Rig<B, T> {
         self.commands
             .send(c.into())
             .expect("the rig's cycle is alive");
+    }
+
+    /// Identify mode, axis `axis` at `omega_rad_s` (taken at the next cycle).
+    pub fn identify(&self, axis: usize, omega_rad_s: f64) {
+        for c in identify_commands(axis, omega_rad_s) {
+            self.send(c);
+        }
     }
 }
 

@@ -106,9 +106,7 @@ fn rig_with(edit: impl FnOnce(&mut RigBuilder)) -> Rig<FaultBus, NoTelemetry> {
     let mut r = b.build(bus, NoTelemetry);
     r.cycle.enable_drives();
     r.run(300);
-    r.commands
-        .send(Command::SetMode(Mode::Hold).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Hold));
     r.run(300);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -177,7 +175,7 @@ fn a_drive_whose_heartbeat_stops_is_heartbeat_lost_and_cannot_be_cleared_meanwhi
         "heartbeat lost {k} cycles after it stopped (timeout {timeout_ms} ms)"
     );
     r.run(1000);
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(1);
     assert!(
         r.cycle.latch().is_faulted(),
@@ -242,18 +240,7 @@ fn moving_past_the_position_and_velocity_limits_latches_them() {
     let mut r = rig_with(|b| {
         b.limits.velocity_max_rad_s = 200.0;
     });
-    r.commands
-        .send(Command::SetMode(Mode::Identify).into())
-        .unwrap();
-    r.commands
-        .send(
-            Command::IdentifyVelocity {
-                axis: 0,
-                omega_rad_s: Some(300.0),
-            }
-            .into(),
-        )
-        .unwrap();
+    r.identify(0, 300.0);
     cycles_until(&mut r, fault::LIMIT_VELOCITY, 5000);
     let omega = r.cycle.bus.inner.truth(0).unwrap().plant.omega_rad_s;
     assert!(
@@ -265,18 +252,7 @@ fn moving_past_the_position_and_velocity_limits_latches_them() {
     let mut r = rig_with(|b| {
         b.limits.position_max_rad = 1.0;
     });
-    r.commands
-        .send(Command::SetMode(Mode::Identify).into())
-        .unwrap();
-    r.commands
-        .send(
-            Command::IdentifyVelocity {
-                axis: 0,
-                omega_rad_s: Some(40.0),
-            }
-            .into(),
-        )
-        .unwrap();
+    r.identify(0, 40.0);
     // Latched in the sample that first lies past the limit: the joint is at most one
     // period's travel (40 rad/s x 1 ms) beyond it.
     cycles_until(&mut r, fault::LIMIT_POSITION, 5000);

@@ -9,7 +9,8 @@ mod sim_cycle;
 use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
 use rtobd::daemon::setup::sim_drives;
 use rtobd::drive::{CanFrame, DriveClock};
-use rtobd::rt::{describe_faults, Command, Mode};
+use rtobd::rt::describe_faults;
+use rtobd::testing::identify_commands;
 
 /// SimBus, but a seeded fraction of received frames is held back to the next cycle, a
 /// seeded fraction of wake-ups is late by 1-3 periods, and a seeded fraction of cycles
@@ -158,18 +159,9 @@ fn run_with(
     for _ in 0..500 {
         cycle.run_once();
     }
-    cmd_tx
-        .send(Command::SetMode(Mode::Identify).into())
-        .unwrap();
-    cmd_tx
-        .send(
-            Command::IdentifyVelocity {
-                axis: 0,
-                omega_rad_s: Some(40.0),
-            }
-            .into(),
-        )
-        .unwrap();
+    for c in identify_commands(0, 40.0) {
+        cmd_tx.send(c.into()).unwrap();
+    }
     let (mut speeds, mut dob) = (Vec::new(), Vec::new());
     for k in 0..3000 {
         cycle.run_once();

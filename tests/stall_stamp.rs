@@ -6,7 +6,7 @@
 
 use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
 use rtobd::drive::CanFrame;
-use rtobd::rt::{Command, Mode, NoTelemetry};
+use rtobd::rt::NoTelemetry;
 use rtobd::testing::RigBuilder;
 
 /// Lockstep SimBus whose first receive after a chosen wake-up stalls the host for
@@ -57,18 +57,7 @@ fn a_stall_before_sync_does_not_read_as_motion() {
     let mut r = b.build(bus, NoTelemetry);
     r.cycle.enable_drives();
     r.run(300);
-    r.commands
-        .send(Command::SetMode(Mode::Identify).into())
-        .unwrap();
-    r.commands
-        .send(
-            Command::IdentifyVelocity {
-                axis: 0,
-                omega_rad_s: Some(40.0),
-            }
-            .into(),
-        )
-        .unwrap();
+    r.identify(0, 40.0);
     r.run(1500);
     let before = r.cycle.outputs()[0].estimate.omega_rad_s;
     let truth_before = r.cycle.bus.inner.truth(0).unwrap().plant.omega_rad_s;
