@@ -22,7 +22,7 @@ use crate::rt::{
     exact_axis_spec, AxisLimits, Command, CommandRequest, Controller, Cycle, CycleConfig, Event,
     PairSpec, StopSpec, Telemetry,
 };
-use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
+use crate::sim::drive::{SimCia402Config, SimDrive, SimDriveConfig, SimMitConfig};
 use crate::sim::{Environment, PlantConfig};
 use crossbeam_channel::{bounded, Receiver, Sender};
 
@@ -165,7 +165,7 @@ impl RigBuilder {
                 plant.initial_theta_rad = self.initial_theta_rad.get(i).copied().unwrap_or(0.0);
                 let environment = self.environments.get(i).copied().unwrap_or_default();
                 let nominal = NominalParams::paper_default();
-                match self.drives {
+                let config = match self.drives {
                     RigDrives::Cia402 => {
                         let mut c = SimCia402Config::new(
                             NodeId::new(node).expect("rig node ids are 1..=127"),
@@ -173,8 +173,7 @@ impl RigBuilder {
                         );
                         (c.nominal, c.environment) = (nominal, environment);
                         c.boot_time_us = self.boot_time_us;
-                        Box::new(SimCia402Drive::new(c).expect("valid simulated drive"))
-                            as Box<dyn SimDrive + Send>
+                        SimDriveConfig::Cia402(c)
                     }
                     RigDrives::MitDamiao => {
                         let mut c = SimMitConfig::new(
@@ -185,10 +184,10 @@ impl RigBuilder {
                             plant,
                         );
                         (c.nominal, c.environment) = (nominal, environment);
-                        Box::new(SimMitDrive::new(c).expect("valid simulated motor"))
-                            as Box<dyn SimDrive + Send>
+                        SimDriveConfig::Mit(c)
                     }
-                }
+                };
+                config.build().expect("valid simulated drive")
             })
             .collect()
     }

@@ -37,20 +37,21 @@ fn vcan_sim() -> std::path::PathBuf {
 struct Sim(Child, String);
 
 impl Sim {
-    fn start(config: Option<&str>) -> Self {
+    /// vcan-sim with the simulator keys `keys`, simulating the axes of the rtobd
+    /// configuration `robot`.
+    fn start(keys: &str, robot: &std::path::Path) -> Self {
         // A fresh truth service per simulator: a killed one leaves its last samples in
         // shared memory, which the next test must not read.
         let truth = truth_service();
         let mut cmd = Process::new(vcan_sim());
         cmd.args(["--interface", IFACE])
+            .arg("--robot")
+            .arg(robot)
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
-        if let Some(text) = config {
-            let path = std::env::temp_dir().join(format!("vcan-sim-{}.toml", std::process::id()));
-            let text = format!("truth-service = \"{truth}\"\n{text}");
-            std::fs::write(&path, text).unwrap();
-            cmd.arg("--config").arg(path);
-        }
+        let path = std::env::temp_dir().join(format!("vcan-sim-{}.toml", std::process::id()));
+        std::fs::write(&path, format!("truth-service = \"{truth}\"\n{keys}")).unwrap();
+        cmd.arg("--config").arg(path);
         let mut child = cmd.spawn().expect("start vcan-sim");
         // Ready once it has opened the socket and says so on stderr.
         let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
@@ -127,8 +128,45 @@ fn wait_for_drive_fault(bus: &mut SocketCanBus, node: u8) -> u16 {
     }
 }
 
-fn two_drives_config() -> String {
-    format!("{SIM_CLOCK}interface = \"vcan0\"\n[[drive]]\nnode-id = 1\n[[drive]]\nnode-id = 2\n")
+/// The robot every vcan test simulates: the shipped simulation configuration's two
+/// CiA 402 axes (nodes 1 and 2, the paper's joint with +10 % J and -5 % K_t, its
+/// friction and gravity) on vcan0, without its disturbances and hand, so that
+/// calibration and the checks below see the joint alone.
+fn vcan_robot_toml() -> String {
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml")).unwrap();
+    let lines: Vec<&str> = shipped
+        .lines()
+        .filter(|l| !l.starts_with("disturbance = ") && !l.starts_with("hand = "))
+        .collect();
+    assert_eq!(
+        shipped.lines().count() - lines.len(),
+        3,
+        "config/sim.toml's two disturbances and one hand"
+    );
+    let robot = lines.join("\n") + "\n";
+    let (kind, mode) = ("kind = \"sim\"\n", "sim-mode = \"paced\"\n");
+    assert!(
+        robot.matches(kind).count() == 1 && robot.matches(mode).count() == 1,
+        "config/sim.toml's [bus]"
+    );
+    // A simulated drive in an emulated VM can take far longer than a real one to answer
+    // an SDO.
+    let robot = robot.replace(mode, "").replace(
+        kind,
+        "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"\n",
+    );
+    if let Err(e) = rtobd::config::Config::from_toml_str(&robot) {
+        panic!("the vcan robot: {e}");
+    }
+    robot
+}
+
+/// [`vcan_robot_toml`] written to a file for vcan-sim.
+fn vcan_robot() -> std::path::PathBuf {
+    let path = std::env::temp_dir().join(format!("vcan-robot-{}.toml", std::process::id()));
+    std::fs::write(&path, vcan_robot_toml()).unwrap();
+    path
 }
 
 fn truth_service() -> String {
@@ -195,7 +233,7 @@ fn vcan_rig(nodes: &[u8]) -> Rig<SocketCanBus, NoTelemetry> {
 
 #[test]
 fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
-    let _sim = Sim::start(Some(&two_drives_config()));
+    let _sim = Sim::start(SIM_CLOCK, &vcan_robot());
     let Rig {
         cycle: mut c,
         commands,
@@ -248,14 +286,12 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
 
 #[test]
 fn drive_watchdog_removes_torque_when_the_host_stops() {
-    let _sim = Sim::start(Some(&format!(
-        "{SIM_CLOCK}interface = \"vcan0\"\n[[drive]]\nnode-id = 3\n"
-    )));
+    let _sim = Sim::start(SIM_CLOCK, &vcan_robot());
     let Rig {
         cycle: mut c,
         commands,
         ..
-    } = vcan_rig(&[3]);
+    } = vcan_rig(&[1]);
     c.enable_drives();
     commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
     for _ in 0..500 {
@@ -264,14 +300,14 @@ fn drive_watchdog_removes_torque_when_the_host_stops() {
     assert_eq!(c.feedback(0).unwrap().status, AxisStatus::Enabled);
     // The host "dies": no more SYNC, RPDO or heartbeat.
     let mut b = c.bus;
-    let sw = wait_for_drive_fault(&mut b, 3);
+    let sw = wait_for_drive_fault(&mut b, 1);
     assert_eq!(
         PowerState::from_statusword(sw).ok(),
         Some(PowerState::Fault),
         "statusword {sw:#06x}"
     );
     let emcy = SdoRequest::upload(0x603F, 0);
-    let code = sdo_transfer(&mut b, NodeId::new(3).unwrap(), &emcy, 2_000_000_000)
+    let code = sdo_transfer(&mut b, NodeId::new(1).unwrap(), &emcy, 2_000_000_000)
         .unwrap()
         .unwrap()
         .as_u16()
@@ -294,8 +330,7 @@ mod daemon_over_vcan {
         let dir = std::env::temp_dir().join(format!("rtobd-vcan-{tag}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let socket = dir.join("control.sock").display().to_string();
-        let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml"))
-            .unwrap();
+        let base = vcan_robot_toml();
         let p = format!("rtobd-vcan-{tag}-{}", std::process::id());
         let gravity = "gravity = { amplitude-motor-nm = 0.024516625, offset-rad = 0.0 }\n";
         let rate_hz = 1_000_000 / period_us();
@@ -314,13 +349,6 @@ mod daemon_over_vcan {
                 &format!("command-socket = \"{socket}\""),
             )
             .replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"")
-            .replace(
-                "kind = \"sim\"",
-                // A simulated drive in an emulated VM can take far longer than a real
-                // one to answer an SDO.
-                "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"",
-            )
-            .replace("sim-mode = \"paced\"\n", "")
             .replacen(gravity, &format!("{gravity}{identified_extra}"), 1)
             + &format!(
                 "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\nmax-position-jump-rad = {jump_rad}\n\
@@ -335,15 +363,17 @@ mod daemon_over_vcan {
     struct Rtobd(ChildProcess);
 
     impl Rtobd {
-        fn start(tag: &str) -> Self {
+        /// vcan-sim simulating the daemon's own configuration, then the daemon on it.
+        fn start(tag: &str) -> (Sim, Self) {
             let (_, path, socket) = daemon_config(tag, "");
+            let sim = Sim::start(SIM_CLOCK, &path);
             let rtobd = std::env::var("RTOBD_BIN")
                 .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
             let mut cmd = Process::new(rtobd);
             cmd.arg("--config").arg(&path);
             let mut r = Rtobd(ChildProcess::spawn(cmd, socket));
             r.wait_for("mode idle -> hold", Duration::from_secs(30));
-            r
+            (sim, r)
         }
 
         fn wait_for(&mut self, needle: &str, timeout: Duration) {
@@ -360,14 +390,9 @@ mod daemon_over_vcan {
         }
     }
 
-    fn two_drive_sim() -> Sim {
-        Sim::start(Some(&two_drives_config()))
-    }
-
     #[test]
     fn daemon_commands_and_sigterm_disables_the_drives() {
-        let _sim = two_drive_sim();
-        let mut d = Rtobd::start("term");
+        let (_sim, mut d) = Rtobd::start("term");
         let status = d.ctl("status");
         assert!(
             status.contains("mode: hold") && status.contains("faults: none"),
@@ -388,8 +413,7 @@ mod daemon_over_vcan {
     fn truth_crosses_processes_and_matches_the_daemons_estimate() {
         use rtobd::ipc::truth::TruthSubscriber;
         use rtobd::ipc::EstimateSubscriber;
-        let sim = two_drive_sim();
-        let mut d = Rtobd::start("truth");
+        let (sim, mut d) = Rtobd::start("truth");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
         let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
         let p = format!("rtobd-vcan-truth-{}", std::process::id());
@@ -432,8 +456,7 @@ mod daemon_over_vcan {
 
     #[test]
     fn kill_9_of_the_daemon_makes_the_drives_drop_torque() {
-        let _sim = two_drive_sim();
-        let mut d = Rtobd::start("kill");
+        let (_sim, mut d) = Rtobd::start("kill");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
         // SAFETY: signalling our own child.
         unsafe { libc::kill(d.0.child.id() as i32, libc::SIGKILL) };
@@ -470,8 +493,8 @@ mod daemon_over_vcan {
     #[test]
     fn calibrate_all_over_vcan_and_the_daemon_loads_the_result() {
         use rtobd::calib::file::CalibrationFile;
-        let _sim = two_drive_sim();
         let (dir, path, _) = daemon_config("calib", "calibration-file = \"cal/master.toml\"\n");
+        let _sim = Sim::start(SIM_CLOCK, &path);
         let rtobd =
             std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
         let t0 = Instant::now();
@@ -498,7 +521,19 @@ mod daemon_over_vcan {
             &std::fs::read_to_string(dir.join("cal/master.toml")).unwrap(),
         )
         .unwrap();
-        let j = JointParams::paper_default().with_variation(ParameterVariation::paper_default());
+        // The simulated joint, from the configuration vcan-sim simulated, and
+        // independently the paper's: the shipped file is the paper's scenario.
+        let j = rtobd::config::Config::load(&path).unwrap().axes[0].joint_params();
+        let paper =
+            JointParams::paper_default().with_variation(ParameterVariation::paper_default());
+        assert_eq!(
+            (j.motor.inertia_kg_m2, j.friction, j.gravity_model()),
+            (
+                paper.motor.inertia_kg_m2,
+                paper.friction,
+                paper.gravity_model()
+            )
+        );
         let scale = 0.24 / j.motor.torque_constant_nm_per_a;
         let rel = |a: f64, b: f64| (a / b - 1.0).abs();
         let f = file.friction.as_ref().unwrap();
@@ -569,9 +604,7 @@ mod daemon_over_vcan {
 #[test]
 fn python_canopen_master_drives_a_simulated_drive_to_operation_enabled_in_cst() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let _sim = Sim::start(Some(
-        "interface = \"vcan0\"\nstep-us = 1000\n[[drive]]\nnode-id = 1\n[[drive]]\nnode-id = 2\n",
-    ));
+    let _sim = Sim::start("step-us = 1000\n", &vcan_robot());
     let python = std::env::var("RTOBD_CANOPEN_PYTHON").unwrap_or_else(|_| "python3".into());
     let out = Process::new(&python)
         .arg(format!("{root}/tests/canopen/basenode402_master.py"))

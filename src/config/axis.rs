@@ -196,6 +196,8 @@ pub fn axis(
         raw.sim.as_ref(),
         index as u64 + 1,
         (limits.position_min_rad, limits.position_max_rad),
+        protocol,
+        safety.drive_watchdog_ms,
     )?;
     let settings = AxisSettings {
         name: axis_name,

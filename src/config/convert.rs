@@ -4,12 +4,16 @@ use super::axis::AxisSettings;
 use super::{BusKind, Config};
 use crate::bus::SocketCanConfig;
 use crate::control::{FrictionFeedforward, GravityHold};
+use crate::drive::cia402::{NodeId, NodeIdBuildError};
+use crate::drive::mit::MitFlavor;
+use crate::drive::ProtocolKind;
 use crate::drive::{AxisConfig, AxisScaling};
 use crate::model::{
     FrictionParams, GravityModel, JointParams, LinkParams, MotorParams, NominalParams,
     ParameterVariation,
 };
 use crate::observer::{ObserverConfig, RtobModel};
+use crate::sim::drive::{SimCia402Config, SimDriveConfig, SimMitConfig};
 use crate::sim::{Environment, PlantConfig};
 use std::f64::consts::TAU;
 
@@ -136,6 +140,46 @@ impl AxisSettings {
     /// Disturbance, wall and hand acting on the simulated joint.
     pub fn environment(&self) -> Environment {
         self.sim.environment
+    }
+
+    /// The simulated drive of this axis: its protocol, ids and scaling as the host's
+    /// codec uses them, the joint of [`Self::plant_config`] and `[axis.sim]`'s drive keys.
+    /// What the in-process sim bus and `vcan-sim` both build.
+    pub fn sim_drive_config(&self) -> Result<SimDriveConfig, NodeIdBuildError> {
+        let d = &self.sim.drive;
+        Ok(match self.protocol {
+            ProtocolKind::Cia402Cst => {
+                let node = NodeId::new(self.node_id)?;
+                let mut c = SimCia402Config::new(node, self.plant_config());
+                c.environment = self.environment();
+                c.nominal = self.nominal();
+                c.increments_per_rad = self.drive_config().scaling.increments_per_rad;
+                c.rated_torque_mnm = self.rated_torque_motor_mnm();
+                c.watchdog_timeout_us = Some(d.sync_watchdog_us);
+                c.producer_heartbeat_ms = d.producer_heartbeat_ms;
+                c.holding_brake = d.holding_brake;
+                c.boot_time_us = d.boot_time_us;
+                SimDriveConfig::Cia402(c)
+            }
+            ProtocolKind::MitCubeMars | ProtocolKind::MitDamiao => {
+                let flavor = if self.protocol == ProtocolKind::MitDamiao {
+                    MitFlavor::Damiao
+                } else {
+                    MitFlavor::CubeMars
+                };
+                let mut c = SimMitConfig::new(
+                    flavor,
+                    self.node_id,
+                    self.mit_reply_id,
+                    self.mit_limits,
+                    self.plant_config(),
+                );
+                c.environment = self.environment();
+                c.nominal = self.nominal();
+                c.command_timeout_us = d.command_timeout_us;
+                SimDriveConfig::Mit(c)
+            }
+        })
     }
 }
 

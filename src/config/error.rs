@@ -1,6 +1,5 @@
 //! [`ConfigError`]: one message that names the key, the value, what is allowed and the fix.
 
-use std::fmt;
 use std::path::PathBuf;
 
 /// Why a configuration was refused.
@@ -8,7 +7,8 @@ use std::path::PathBuf;
 /// `path` is the key path as a person would type it (`axis[1].observer.dob-cutoff-hz`,
 /// indices from 0), or `line L, column C` for a TOML syntax error. `message` says what
 /// the value is, what is allowed and how to fix it, so the daemon can print it as is.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}{}{message}", file_prefix(.file.as_deref()), key_prefix(.path, *.line))]
 pub struct ConfigError {
     pub path: String,
     pub message: String,
@@ -36,23 +36,19 @@ impl ConfigError {
     }
 }
 
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if let Some(file) = &self.file {
-            write!(f, "{}: ", file.display())?;
-        }
-        if !self.path.is_empty() {
-            f.write_str(&self.path)?;
-            if let Some(line) = self.line {
-                write!(f, " (line {line})")?;
-            }
-            f.write_str(": ")?;
-        }
-        f.write_str(&self.message)
-    }
+/// `FILE: ` when the text came from a file.
+fn file_prefix(file: Option<&std::path::Path>) -> String {
+    file.map_or_else(String::new, |f| format!("{}: ", f.display()))
 }
 
-impl std::error::Error for ConfigError {}
+/// `KEY (line L): ` for a key path, with its line when known.
+fn key_prefix(path: &str, line: Option<usize>) -> String {
+    match (path.is_empty(), line) {
+        (true, _) => String::new(),
+        (false, Some(line)) => format!("{path} (line {line}): "),
+        (false, None) => format!("{path}: "),
+    }
+}
 
 /// 1-based line and column of byte offset `index` in `text` (columns count characters).
 pub fn line_column(text: &str, index: usize) -> (usize, usize) {

@@ -258,6 +258,11 @@ pub struct RawSim {
     pub disturbance: Option<RawDisturbance>,
     pub wall: Option<RawWall>,
     pub hand: Option<RawHand>,
+    pub holding_brake: Option<bool>,
+    pub boot_time_ms: Option<i64>,
+    pub heartbeat_ms: Option<i64>,
+    pub watchdog_ms: Option<i64>,
+    pub command_timeout_ms: Option<i64>,
 }
 
 /// `disturbance = { ... }`.

@@ -3,9 +3,11 @@
 //! Validated for every bus kind, so that a hardware file keeps a working simulation of
 //! itself (switch `bus.kind` to "sim" to dry-run it) and a typo fails the same way.
 
+use super::axis::protocol_name;
 use super::check::{finite, int, join, non_negative, positive, real, real_or, required, Result};
 use super::raw::{DisturbanceKind, RawDisturbance, RawFriction, RawHand, RawSim, RawWall};
 use super::ConfigError;
+use crate::drive::ProtocolKind;
 use crate::model::FrictionParams;
 use crate::sim::{Disturbance, Environment, Hand, Wall};
 use crate::units::STANDARD_GRAVITY_M_S2;
@@ -35,6 +37,28 @@ pub struct SimSettings {
     pub initial_theta_rad: f64,
     pub seed: u64,
     pub environment: Environment,
+    /// How the simulated drive itself behaves.
+    pub drive: SimDriveSettings,
+}
+
+/// `[axis.sim]`'s drive keys: the simulated drive's own behaviour, as a drive's
+/// parameters would set it (the host configures the rest over the bus).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SimDriveSettings {
+    /// CiA 402: a holding brake, engaged outside Operation enabled (`holding-brake`,
+    /// default true). MIT motors have none.
+    pub holding_brake: bool,
+    /// CiA 402: power-on or NMT reset to boot-up, us (`boot-time-ms`, default 0).
+    pub boot_time_us: u64,
+    /// CiA 402: heartbeat produced before the host configures one, ms (`heartbeat-ms`,
+    /// default 0 = none).
+    pub producer_heartbeat_ms: u16,
+    /// CiA 402: SYNC watchdog once the host has set 0x1006, us (`watchdog-ms`, default
+    /// `safety.drive-watchdog-ms`: a noisy host misses SYNCs by milliseconds, and 3
+    /// periods would trip on it).
+    pub sync_watchdog_us: u64,
+    /// MIT: motor-mode command timeout, us (`command-timeout-ms`, default 50; 0 = none).
+    pub command_timeout_us: u64,
 }
 
 /// A friction table (identified or true), motor side.
@@ -88,6 +112,8 @@ pub fn sim(
     raw: Option<&RawSim>,
     default_seed: u64,
     position_rad: (f64, f64),
+    protocol: ProtocolKind,
+    drive_watchdog_ms: u16,
 ) -> Result<SimSettings> {
     let default = RawSim::default();
     let raw = raw.unwrap_or(&default);
@@ -182,6 +208,97 @@ pub fn sim(
             wall: raw.wall.as_ref().map(|w| wall(&k("wall"), w)).transpose()?,
             hand: raw.hand.as_ref().map(|h| hand(&k("hand"), h)).transpose()?,
         },
+        drive: drive(path, raw, protocol, drive_watchdog_ms)?,
+    })
+}
+
+/// The simulated drive's own keys; those of the other protocol are refused.
+fn drive(
+    path: &str,
+    raw: &RawSim,
+    protocol: ProtocolKind,
+    drive_watchdog_ms: u16,
+) -> Result<SimDriveSettings> {
+    let k = |key: &str| join(path, key);
+    let cia402 = protocol == ProtocolKind::Cia402Cst;
+    let only = |key: &str, given: bool, applies: bool, to: &str| -> Result<()> {
+        if given && !applies {
+            Err(ConfigError::new(
+                k(key),
+                format!(
+                    "applies to {to} drives only, and this axis is protocol = \"{}\"; remove it",
+                    protocol_name(protocol)
+                ),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    only(
+        "holding-brake",
+        raw.holding_brake.is_some(),
+        cia402,
+        "CiA 402",
+    )?;
+    only(
+        "boot-time-ms",
+        raw.boot_time_ms.is_some(),
+        cia402,
+        "CiA 402",
+    )?;
+    only(
+        "heartbeat-ms",
+        raw.heartbeat_ms.is_some(),
+        cia402,
+        "CiA 402",
+    )?;
+    only("watchdog-ms", raw.watchdog_ms.is_some(), cia402, "CiA 402")?;
+    only(
+        "command-timeout-ms",
+        raw.command_timeout_ms.is_some(),
+        !cia402,
+        "MIT",
+    )?;
+    let ms = |key: &str, v: Option<i64>, default: i64, lo: i64, hi: i64, fix: &str| {
+        v.map_or(Ok(default), |v| int(&k(key), v, lo, hi, fix))
+    };
+    Ok(SimDriveSettings {
+        holding_brake: cia402 && raw.holding_brake.unwrap_or(true),
+        boot_time_us: ms(
+            "boot-time-ms",
+            raw.boot_time_ms,
+            0,
+            0,
+            60_000,
+            "give the drive's boot time in ms",
+        )? as u64
+            * 1000,
+        producer_heartbeat_ms: ms(
+            "heartbeat-ms",
+            raw.heartbeat_ms,
+            0,
+            0,
+            i64::from(u16::MAX),
+            "give the period in ms (0: no heartbeat until the host configures one)",
+        )? as u16,
+        sync_watchdog_us: ms(
+            "watchdog-ms",
+            raw.watchdog_ms,
+            i64::from(drive_watchdog_ms),
+            1,
+            60_000,
+            "give the timeout in ms (leave it out for safety.drive-watchdog-ms)",
+        )? as u64
+            * 1000,
+        command_timeout_us: ms(
+            "command-timeout-ms",
+            raw.command_timeout_ms,
+            50,
+            0,
+            60_000,
+            "give the timeout in ms (0: none)",
+        )? as u64
+            * 1000,
     })
 }
 

@@ -534,3 +534,99 @@ fn sim_section_builds_plant_and_environment() {
         &["unknown field `angel-rad`"],
     );
 }
+
+/// `[axis.sim]`'s drive keys reach the simulated drive, default as documented, and the
+/// keys of the other protocol are refused naming the axis's protocol.
+#[test]
+fn sim_drive_keys_set_the_simulated_drive_and_fit_the_protocol() {
+    use crate::sim::drive::SimDriveConfig;
+    let at_observer = "[axis.observer]\nvelocity-cutoff-hz";
+    let with_sim = |keys: &str| format!("[axis.sim]\n{keys}\n\n{at_observer}");
+    let SimDriveConfig::Cia402(c) = config_of(&[]).axes[0].sim_drive_config().unwrap() else {
+        panic!("axis 0 is CiA 402");
+    };
+    // Defaults: brake fitted, boots at once, no heartbeat of its own, the SYNC watchdog
+    // of safety.drive-watchdog-ms (100 ms by default).
+    assert_eq!(
+        (
+            c.holding_brake,
+            c.boot_time_us,
+            c.producer_heartbeat_ms,
+            c.watchdog_timeout_us
+        ),
+        (true, 0, 0, Some(100_000))
+    );
+    assert_eq!(c.increments_per_rad, 4096.0 / std::f64::consts::TAU);
+    // 25.3 N*m * 0.0125 = 0.31625 N*m -> 316 mN*m, as the host's codec scales it.
+    assert_eq!(c.rated_torque_mnm, 316);
+    let keys = "holding-brake = false\nboot-time-ms = 300\nheartbeat-ms = 20\nwatchdog-ms = 7";
+    let SimDriveConfig::Cia402(c) = config_of(&[(at_observer, &with_sim(keys))]).axes[0]
+        .sim_drive_config()
+        .unwrap()
+    else {
+        panic!("axis 0 is CiA 402");
+    };
+    assert_eq!(
+        (
+            c.holding_brake,
+            c.boot_time_us,
+            c.producer_heartbeat_ms,
+            c.watchdog_timeout_us
+        ),
+        (false, 300_000, 20, Some(7_000))
+    );
+    assert_error(
+        &error_of(&[(at_observer, &with_sim("command-timeout-ms = 10"))]),
+        "axis[0].sim.command-timeout-ms",
+        &["applies to MIT drives only", "protocol = \"cia402\""],
+    );
+    assert_error(
+        &error_of(&[(at_observer, &with_sim("boot-time-ms = 60001"))]),
+        "axis[0].sim.boot-time-ms",
+        &["0 <= boot-time-ms <= 60000"],
+    );
+    assert_error(
+        &error_of(&[(at_observer, &with_sim("watchdog-ms = 0"))]),
+        "axis[0].sim.watchdog-ms",
+        &["1 <= watchdog-ms <= 60000"],
+    );
+    let damiao = |sim: &str| {
+        config_of(&[
+            (
+                "protocol = \"cia402\"\nnode-id = 1\n",
+                "protocol = \"mit-damiao\"\nnode-id = 1\n",
+            ),
+            (at_observer, &with_sim(sim)),
+        ])
+    };
+    let SimDriveConfig::Mit(m) = damiao("command-timeout-ms = 10").axes[0]
+        .sim_drive_config()
+        .unwrap()
+    else {
+        panic!("axis 0 is MIT");
+    };
+    assert_eq!(
+        (m.motor_id, m.reply_id, m.command_timeout_us),
+        (1, 0, 10_000)
+    );
+    let SimDriveConfig::Mit(m) = damiao("seed = 3").axes[0].sim_drive_config().unwrap() else {
+        panic!("axis 0 is MIT");
+    };
+    assert_eq!(m.command_timeout_us, 50_000, "default");
+    let e = Config::from_toml_str(&base_with(&[
+        (
+            "protocol = \"cia402\"\nnode-id = 1\n",
+            "protocol = \"mit-damiao\"\nnode-id = 1\n",
+        ),
+        (at_observer, &with_sim("holding-brake = true")),
+    ]))
+    .unwrap_err();
+    assert_error(
+        &e,
+        "axis[0].sim.holding-brake",
+        &[
+            "applies to CiA 402 drives only",
+            "protocol = \"mit-damiao\"",
+        ],
+    );
+}

@@ -19,10 +19,11 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 17] = [
+const ALTERNATIVES: [&str; 18] = [
     "ipc.event-service",
     "bus.data-bitrate",
     "axis.mit-reply-id",
+    "axis.sim.command-timeout-ms",
     "axis.mit-limits.p-min-rad",
     "axis.mit-limits.p-max-rad",
     "axis.mit-limits.v-min-rad-s",

@@ -5,14 +5,13 @@ use crate::bus::CanBus;
 use crate::config::{BusKind, Config, StartMode, StopMode};
 use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::NodeId;
-use crate::drive::mit::MitFlavor;
 use crate::drive::{AnyDrive, ProtocolKind};
 use crate::model::GravityModel;
 use crate::rt::{
     AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, Mode, PairSpec,
     StopSpec, Telemetry,
 };
-use crate::sim::drive::{SimCia402Config, SimCia402Drive, SimDrive, SimMitConfig, SimMitDrive};
+use crate::sim::drive::{SimDrive, SimDriveConfig};
 use crossbeam_channel::{Receiver, Sender};
 
 /// The host's own CANopen node id (its heartbeat producer; the drives consume it).
@@ -157,51 +156,24 @@ pub fn sim_drives(cfg: &Config) -> Result<Vec<Box<dyn SimDrive + Send>>, SetupEr
     if cfg.bus.kind != BusKind::Sim {
         return Ok(Vec::new());
     }
+    simulated_axes(cfg)?
+        .into_iter()
+        .zip(&cfg.axes)
+        .map(|(d, a)| {
+            d.build()
+                .map_err(|e| SetupError(format!("axis `{}` simulation: {e}", a.name)))
+        })
+        .collect()
+}
+
+/// Every axis's simulated drive, whatever the bus kind: what `vcan-sim` puts on a
+/// SocketCAN interface for a hardware configuration.
+pub fn simulated_axes(cfg: &Config) -> Result<Vec<SimDriveConfig>, SetupError> {
     cfg.axes
         .iter()
         .map(|a| {
-            let err = |e: crate::sim::drive::SimDriveConfigError| {
-                SetupError(format!("axis `{}` simulation: {e:?}", a.name))
-            };
-            let d: Box<dyn SimDrive + Send> = match a.protocol {
-                ProtocolKind::Cia402Cst => {
-                    let node = NodeId::new(a.node_id)
-                        .map_err(|e| SetupError(format!("axis `{}`: {e:?}", a.name)))?;
-                    let mut c = SimCia402Config::new(node, a.plant_config());
-                    c.environment = a.environment();
-                    c.nominal = a.nominal();
-                    c.increments_per_rad = a.drive_config().scaling.increments_per_rad;
-                    c.rated_torque_mnm = a.rated_torque_motor_mnm();
-                    // The simulated drive's SYNC/RPDO watchdog: as long as the host
-                    // heartbeat it is given. The default (3 cycles) is right for a
-                    // PREEMPT_RT host, but a noisy VM misses deadlines by milliseconds.
-                    c.watchdog_timeout_us = Some(u64::from(cfg.safety.drive_watchdog_ms) * 1000);
-                    // A holding brake, as vcan-sim's drives have by default and arm joints
-                    // do: engaged while the drive is not in Operation enabled, so a joint
-                    // whose drive was disabled (e-stop, fault) does not fall meanwhile and
-                    // swing into the velocity limit when it is enabled again.
-                    c.holding_brake = true;
-                    Box::new(SimCia402Drive::new(c).map_err(err)?)
-                }
-                ProtocolKind::MitCubeMars | ProtocolKind::MitDamiao => {
-                    let flavor = if a.protocol == ProtocolKind::MitDamiao {
-                        MitFlavor::Damiao
-                    } else {
-                        MitFlavor::CubeMars
-                    };
-                    let mut c = SimMitConfig::new(
-                        flavor,
-                        a.node_id,
-                        a.mit_reply_id,
-                        a.mit_limits,
-                        a.plant_config(),
-                    );
-                    c.environment = a.environment();
-                    c.nominal = a.nominal();
-                    Box::new(SimMitDrive::new(c).map_err(err)?)
-                }
-            };
-            Ok(d)
+            a.sim_drive_config()
+                .map_err(|e| SetupError(format!("axis `{}`: {e}", a.name)))
         })
         .collect()
 }

@@ -4,7 +4,7 @@
 
 mod config;
 
-use config::SimConfig;
+use config::{NamedDrive, SimConfig, Simulation};
 use rtobd::bus::{monotonic_now_ns, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::nmt::decode_sync;
 use rtobd::ipc::truth::{DriveTruthSample, TruthPublisher, TruthSample, MAX_TRUTH_DRIVES};
@@ -19,17 +19,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// link, friction, parameter variation, encoder quantisation, disturbances, wall and
 /// operator hand.
 ///
-/// Configuration file keys: interface, step-us, substep-us (plant RK4 step, default 10),
-/// truth-service, clock = wall | sync-locked (one SYNC period of physics per SYNC
-/// received, whatever the host's speed), sync-period-us (default: the master's 0x1006),
-/// free-run-after-ms (sync-locked: host time without SYNC after which time follows the
-/// host, default 500), realtime-priority (SCHED_FIFO 1..=99), cpu-affinity, and
-/// [[drive]] with name, protocol = cia402 | mit-cubemars | mit-damiao, node-id,
-/// reply-id, watchdog-ms, heartbeat-ms, command-timeout-ms, inertia-variation-pct,
-/// torque-constant-variation-pct, link-mass-kg, link-com-m, link-offset-rad,
-/// quantise-encoder, current-lag-ms, initial-angle-rad, seed, holding-brake (CiA 402,
-/// default true), [drive.disturbance] kind/amplitude-nm/frequency-hz, [drive.wall],
-/// [drive.hand]. Without a file: two CiA 402 drives, nodes 1 (hand-driven) and 2.
+/// The drives are those of an rtobd configuration (`--robot`, or `robot` in the file):
+/// one per `[[axis]]`, with its protocol, ids and scaling, its joint and `[axis.sim]`
+/// (true parameters, environment, the drive's brake, boot time, heartbeat, watchdog), built
+/// as the daemon's in-process simulated bus builds them. Without one: the shipped
+/// simulation configuration (CiA 402 nodes 1, hand-driven, and 2).
+///
+/// Simulator keys of the `--config` file: robot, interface (default: the robot's
+/// `bus.interface` for a SocketCAN robot, else vcan0), step-us, substep-us (plant RK4 step,
+/// default 10), truth-service, clock = wall | sync-locked (one SYNC period of physics per
+/// SYNC received, whatever the host's speed), sync-period-us (default: the master's
+/// 0x1006), free-run-after-ms (sync-locked: host time without SYNC after which time follows
+/// the host, default 500), realtime-priority (SCHED_FIFO 1..=99), cpu-affinity.
 ///
 /// Ground truth (angle, velocity, current, applied torque, external torque = the RTOB's
 /// target, eq. 33 disturbance = the DOB's target, gravity, friction) of every drive is
@@ -46,9 +47,13 @@ struct Cli {
     /// SocketCAN interface (any canX works too) [default: vcan0, or the file's].
     #[arg(long, value_name = "IF")]
     interface: Option<String>,
-    /// TOML configuration file (keys above).
+    /// The simulator's TOML file (keys above).
     #[arg(long, value_name = "FILE")]
     config: Option<std::path::PathBuf>,
+    /// The rtobd configuration whose axes to simulate [default: the file's `robot`, or
+    /// the shipped simulation].
+    #[arg(long, value_name = "FILE")]
+    robot: Option<std::path::PathBuf>,
     /// Physics and timer tick, microseconds [default: 100, or the file's].
     #[arg(long, value_name = "N")]
     step_us: Option<u64>,
@@ -77,13 +82,17 @@ fn main() -> anyhow::Result<()> {
     }
     let mut cfg = match &cli.config {
         Some(path) => SimConfig::from_toml(
-            &std::fs::read_to_string(path)
+            &rtobd::config::read_small_file(path)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+            path.parent().unwrap_or(std::path::Path::new(".")),
         )?,
         None => SimConfig::default(),
     };
     if let Some(ifname) = cli.interface {
-        cfg.interface = ifname;
+        cfg.interface = Some(ifname);
+    }
+    if let Some(robot) = cli.robot {
+        cfg.robot = Some(robot);
     }
     if let Some(step) = cli.step_us {
         cfg.step_us = step;
@@ -94,10 +103,12 @@ fn main() -> anyhow::Result<()> {
         None => None,
     };
     let print = cli.print;
-    let mut drives = cfg.build()?;
-    let node_ids: Vec<u8> = cfg.drive.iter().map(|d| d.node_id).collect();
+    let Simulation {
+        interface,
+        mut drives,
+    } = cfg.build()?;
     let mut bus = SocketCanBus::open(&SocketCanConfig {
-        interface: cfg.interface.clone(),
+        interface: interface.clone(),
         fd: false,
         receive_ids: Vec::new(),
         kernel_timestamps: true,
@@ -140,10 +151,10 @@ fn main() -> anyhow::Result<()> {
     eprintln!(
         "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
         drives.len(),
-        cfg.interface,
+        interface,
         drives
             .iter()
-            .map(|(n, _)| n.as_str())
+            .map(|d| format!("{} = node {}", d.name, d.node_id))
             .collect::<Vec<_>>()
             .join(", "),
         cfg.step_us,
@@ -167,7 +178,7 @@ fn main() -> anyhow::Result<()> {
                     let period_us = cfg.sync_period_us.unwrap_or_else(|| {
                         match drives
                             .iter()
-                            .map(|(_, d)| d.sync_period_us())
+                            .map(|d| d.drive.sync_period_us())
                             .find(|&p| p > 0)
                         {
                             Some(p) => p,
@@ -178,7 +189,7 @@ fn main() -> anyhow::Result<()> {
                 } else {
                     clock.at(host_us)
                 };
-                for (_, d) in drives.iter_mut() {
+                for NamedDrive { drive: d, .. } in drives.iter_mut() {
                     q.clear();
                     d.receive(t_us, &rx.frame, &mut q);
                     send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
@@ -186,7 +197,7 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let t_us = clock.at(monotonic_now_ns() / 1000);
-        for (_, d) in drives.iter_mut() {
+        for NamedDrive { drive: d, .. } in drives.iter_mut() {
             q.clear();
             d.advance(t_us, &mut q);
             send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
@@ -195,10 +206,10 @@ fn main() -> anyhow::Result<()> {
             if t_us >= last_truth + 1000 {
                 last_truth = t_us;
                 sample.monotonic_ns = monotonic_now_ns();
-                for ((_, d), slot) in drives.iter().zip(sample.drives.iter_mut()) {
-                    let t = d.truth();
+                for (d, slot) in drives.iter().zip(sample.drives.iter_mut()) {
+                    let t = d.drive.truth();
                     *slot = DriveTruthSample {
-                        node_id: 0,
+                        node_id: u32::from(d.node_id),
                         flags: u32::from(t.enabled)
                             | u32::from(t.fault) << 1
                             | u32::from(t.watchdog_tripped) << 2,
@@ -213,16 +224,13 @@ fn main() -> anyhow::Result<()> {
                         t_s: t.plant.t_s,
                     };
                 }
-                for (slot, id) in sample.drives.iter_mut().zip(&node_ids) {
-                    slot.node_id = u32::from(*id);
-                }
                 let _ = publisher.publish(sample);
             }
         }
         if print && t_us >= last_print + 100_000 {
             last_print = t_us;
-            for (name, d) in &drives {
-                let t = d.truth();
+            for NamedDrive { name, drive, .. } in &drives {
+                let t = drive.truth();
                 println!(
                     "{:9.3} {name:>8} theta={:+10.4} rad omega={:+9.3} rad/s torque={:+8.5} N*m external={:+8.5} N*m enabled={} fault={} watchdog={}",
                     t_us as f64 * 1e-6,

@@ -1,7 +1,5 @@
 //! Why an identification refused its data, phrased as what test to run instead.
 
-use std::fmt;
-
 /// The kind of excitation a data set lacks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum MissingExcitation {
@@ -69,12 +67,56 @@ pub enum FitParameter {
     Inertia,
 }
 
+impl FitParameter {
+    /// What is wrong with the fitted value.
+    const fn finding(self) -> &'static str {
+        match self {
+            Self::Coulomb => "Coulomb friction is negative beyond its noise",
+            Self::Viscous => "viscous friction is negative beyond its noise",
+            Self::StribeckRise => "static friction is below Coulomb friction beyond its noise",
+            Self::Inertia => "inertia is not positive",
+        }
+    }
+
+    /// The value's symbol (when it is not the parameter itself) and unit.
+    const fn symbol_and_unit(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Coulomb => ("", "N*m"),
+            Self::Viscous => ("", "N*m*s/rad"),
+            Self::StribeckRise => ("F_s - F_c = ", "N*m"),
+            Self::Inertia => ("", "kg*m^2"),
+        }
+    }
+
+    /// What to check.
+    const fn fix(self) -> &'static str {
+        match self {
+            Self::Coulomb => {
+                "check the torque sign convention (load torque positive when opposing \
+                 positive motion) and that gravity was removed or fitted"
+            }
+            Self::Viscous => {
+                "check the torque sign convention and that the samples are steady-state values"
+            }
+            Self::StribeckRise => "check w_s or fit without the Stribeck term",
+            Self::Inertia => {
+                "check that torque and acceleration share one sign convention and that \
+                 friction and gravity were subtracted"
+            }
+        }
+    }
+}
+
 /// Why an identification refused its data.
 ///
 /// `Copy` and allocation-free so that callers in the control layer can store or forward it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum IdentError {
     /// Fewer usable samples than unknowns + 1 (the residual variance needs one spare).
+    #[error(
+        "identification needs at least {needed} usable samples but got {got}; record more \
+         samples (the friction fit ignores zero-velocity samples)"
+    )]
     TooFewSamples {
         /// Minimum number of usable samples.
         needed: usize,
@@ -82,8 +124,14 @@ pub enum IdentError {
         got: usize,
     },
     /// The test did not excite what the model needs (see [`MissingExcitation`]).
+    #[error(transparent)]
     NotExcited(MissingExcitation),
     /// Column-scaled regressors are nearly collinear: the parameters are not determined.
+    #[error(
+        "the data barely excite some combination of parameters (condition number \
+         {condition:.3e} exceeds {limit:.3e}); spread the test conditions wider (speeds, \
+         angles or accelerations)"
+    )]
     IllConditioned {
         /// Condition number found (inf when rank deficient).
         condition: f64,
@@ -91,6 +139,11 @@ pub enum IdentError {
         limit: f64,
     },
     /// Gravity sweep too short to separate the cos and sin terms.
+    #[error(
+        "gravity fit cannot separate the cos and sin terms: the sweep covers only \
+         {span_rad:.4} rad (condition number {condition:.3e}); sweep the link over at least \
+         {needed_rad:.4} rad"
+    )]
     SweepTooShort {
         /// Angle range covered by the samples, rad (link side).
         span_rad: f64,
@@ -100,11 +153,13 @@ pub enum IdentError {
         condition: f64,
     },
     /// A sample holds NaN or infinity.
+    #[error("sample {index} contains NaN or infinity; remove invalid samples before fitting")]
     NonFinite {
         /// Position of the first bad sample in the input slice.
         index: usize,
     },
     /// A scalar argument is out of its allowed range.
+    #[error("argument `{name}` must be {requirement}")]
     InvalidArgument {
         /// Argument name.
         name: &'static str,
@@ -112,6 +167,13 @@ pub enum IdentError {
         requirement: &'static str,
     },
     /// A fitted parameter is impossible (negative beyond its noise, or non-positive inertia).
+    #[error(
+        "fitted {} ({}{value:.3e} {}); {}",
+        parameter.finding(),
+        parameter.symbol_and_unit().0,
+        parameter.symbol_and_unit().1,
+        parameter.fix()
+    )]
     PhysicallyImplausible {
         /// Which parameter.
         parameter: FitParameter,
@@ -119,75 +181,12 @@ pub enum IdentError {
         value: f64,
     },
     /// The SVD did not converge or the result overflowed.
+    #[error(
+        "the least-squares solver failed (no SVD convergence or overflow); check that the \
+         samples are in SI units and of sane magnitude"
+    )]
     NumericalFailure,
 }
-
-impl fmt::Display for IdentError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            Self::TooFewSamples { needed, got } => write!(
-                f,
-                "identification needs at least {needed} usable samples but got {got}; record \
-                 more samples (the friction fit ignores zero-velocity samples)"
-            ),
-            Self::NotExcited(missing) => write!(f, "{missing}"),
-            Self::IllConditioned { condition, limit } => write!(
-                f,
-                "the data barely excite some combination of parameters (condition number \
-                 {condition:.3e} exceeds {limit:.3e}); spread the test conditions wider \
-                 (speeds, angles or accelerations)"
-            ),
-            Self::SweepTooShort {
-                span_rad,
-                needed_rad,
-                condition,
-            } => write!(
-                f,
-                "gravity fit cannot separate the cos and sin terms: the sweep covers only \
-                 {span_rad:.4} rad (condition number {condition:.3e}); sweep the link over at \
-                 least {needed_rad:.4} rad"
-            ),
-            Self::NonFinite { index } => write!(
-                f,
-                "sample {index} contains NaN or infinity; remove invalid samples before fitting"
-            ),
-            Self::InvalidArgument { name, requirement } => {
-                write!(f, "argument `{name}` must be {requirement}")
-            }
-            Self::PhysicallyImplausible { parameter, value } => match parameter {
-                FitParameter::Coulomb => write!(
-                    f,
-                    "fitted Coulomb friction is negative ({value:.3e} N*m) beyond its noise; \
-                     check the torque sign convention (load torque positive when opposing \
-                     positive motion) and that gravity was removed or fitted"
-                ),
-                FitParameter::Viscous => write!(
-                    f,
-                    "fitted viscous friction is negative ({value:.3e} N*m*s/rad) beyond its \
-                     noise; check the torque sign convention and that the samples are \
-                     steady-state values"
-                ),
-                FitParameter::StribeckRise => write!(
-                    f,
-                    "fitted static friction is below Coulomb friction (F_s - F_c = {value:.3e} \
-                     N*m) beyond its noise; check w_s or fit without the Stribeck term"
-                ),
-                FitParameter::Inertia => write!(
-                    f,
-                    "fitted inertia is not positive ({value:.3e} kg*m^2); check that torque and \
-                     acceleration share one sign convention and that friction and gravity were \
-                     subtracted"
-                ),
-            },
-            Self::NumericalFailure => f.write_str(
-                "the least-squares solver failed (no SVD convergence or overflow); check that \
-                 the samples are in SI units and of sane magnitude",
-            ),
-        }
-    }
-}
-
-impl std::error::Error for IdentError {}
 
 #[cfg(test)]
 mod tests {
@@ -214,6 +213,20 @@ mod tests {
             parameter: FitParameter::Inertia,
             value: -1e-5,
         };
-        assert!(e.to_string().contains("kg*m^2"));
+        assert_eq!(
+            e.to_string(),
+            "fitted inertia is not positive (-1.000e-5 kg*m^2); check that torque and \
+             acceleration share one sign convention and that friction and gravity were \
+             subtracted"
+        );
+        let e = IdentError::PhysicallyImplausible {
+            parameter: FitParameter::StribeckRise,
+            value: -2.5e-3,
+        };
+        assert_eq!(
+            e.to_string(),
+            "fitted static friction is below Coulomb friction beyond its noise (F_s - F_c = \
+             -2.500e-3 N*m); check w_s or fit without the Stribeck term"
+        );
     }
 }

@@ -45,6 +45,41 @@ pub enum SimDriveConfigError {
     BadGearRatio,
 }
 
+/// One simulated drive of either protocol, described before it is built: what the daemon's
+/// configuration (`[axis.sim]`), the test rig and `vcan-sim` produce, so every host of
+/// simulated drives builds them the same way.
+#[derive(Debug, Clone)]
+pub enum SimDriveConfig {
+    Cia402(SimCia402Config),
+    Mit(SimMitConfig),
+}
+
+impl SimDriveConfig {
+    /// The joint behind the drive (a host adjusts e.g. the integration step).
+    pub fn plant_mut(&mut self) -> &mut crate::sim::PlantConfig {
+        match self {
+            Self::Cia402(c) => &mut c.plant,
+            Self::Mit(c) => &mut c.plant,
+        }
+    }
+
+    /// CANopen node id or MIT motor id.
+    pub fn node_id(&self) -> u8 {
+        match self {
+            Self::Cia402(c) => c.node.get(),
+            Self::Mit(c) => c.motor_id,
+        }
+    }
+
+    /// The drive, ready to be put on a bus.
+    pub fn build(self) -> Result<Box<dyn SimDrive + Send>, SimDriveConfigError> {
+        Ok(match self {
+            Self::Cia402(c) => Box::new(SimCia402Drive::new(c)?),
+            Self::Mit(c) => Box::new(SimMitDrive::new(c)?),
+        })
+    }
+}
+
 /// Frames a drive wants to send, in order. Fixed capacity: no allocation per cycle.
 #[derive(Debug, Clone)]
 pub struct FrameQueue {
