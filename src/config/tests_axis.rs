@@ -542,38 +542,27 @@ fn sim_drive_keys_set_the_simulated_drive_and_fit_the_protocol() {
     use crate::sim::drive::SimDriveConfig;
     let at_observer = "[axis.observer]\nvelocity-cutoff-hz";
     let with_sim = |keys: &str| format!("[axis.sim]\n{keys}\n\n{at_observer}");
-    let SimDriveConfig::Cia402(c) = config_of(&[]).axes[0].sim_drive_config().unwrap() else {
-        panic!("axis 0 is CiA 402");
+    // Brake, boot time, own heartbeat and SYNC watchdog of axis 0's simulated drive.
+    let cia402_keys = |edits: &[(&str, &str)]| match config_of(edits).axes[0].sim_drive_config() {
+        Ok(SimDriveConfig::Cia402(c)) => (
+            c.holding_brake,
+            c.boot_time_us,
+            c.producer_heartbeat_ms,
+            c.watchdog_timeout_us,
+            c.increments_per_rad,
+            c.rated_torque_mnm,
+        ),
+        other => panic!("axis 0 is CiA 402: {other:?}"),
     };
     // Defaults: brake fitted, boots at once, no heartbeat of its own, the SYNC watchdog
-    // of safety.drive-watchdog-ms (100 ms by default).
-    assert_eq!(
-        (
-            c.holding_brake,
-            c.boot_time_us,
-            c.producer_heartbeat_ms,
-            c.watchdog_timeout_us
-        ),
-        (true, 0, 0, Some(100_000))
-    );
-    assert_eq!(c.increments_per_rad, 4096.0 / std::f64::consts::TAU);
-    // 25.3 N*m * 0.0125 = 0.31625 N*m -> 316 mN*m, as the host's codec scales it.
-    assert_eq!(c.rated_torque_mnm, 316);
+    // of safety.drive-watchdog-ms (100 ms by default); the scaling is the host codec's:
+    // 25.3 N*m * 0.0125 = 0.31625 N*m -> 316 mN*m.
+    let incr = 4096.0 / std::f64::consts::TAU;
+    assert_eq!(cia402_keys(&[]), (true, 0, 0, Some(100_000), incr, 316));
     let keys = "holding-brake = false\nboot-time-ms = 300\nheartbeat-ms = 20\nwatchdog-ms = 7";
-    let SimDriveConfig::Cia402(c) = config_of(&[(at_observer, &with_sim(keys))]).axes[0]
-        .sim_drive_config()
-        .unwrap()
-    else {
-        panic!("axis 0 is CiA 402");
-    };
     assert_eq!(
-        (
-            c.holding_brake,
-            c.boot_time_us,
-            c.producer_heartbeat_ms,
-            c.watchdog_timeout_us
-        ),
-        (false, 300_000, 20, Some(7_000))
+        cia402_keys(&[(at_observer, &with_sim(keys))]),
+        (false, 300_000, 20, Some(7_000), incr, 316)
     );
     assert_error(
         &error_of(&[(at_observer, &with_sim("command-timeout-ms = 10"))]),
