@@ -58,9 +58,7 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
     );
 
     // Bilateral for 2 s: the slave follows the hand-driven master through the bus.
-    r.commands
-        .send(Command::SetMode(Mode::Bilateral).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Bilateral));
     let mut worst = 0.0f64;
     for k in 0..2000 {
         r.cycle.run_once();
@@ -109,9 +107,7 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         .iter()
         .any(|e| matches!(e, Event::DrivesDisabled { .. })));
     // Commands other than clear are refused while faulted.
-    r.commands
-        .send(Command::SetMode(Mode::Hold).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Hold));
     r.run(1);
     assert!(r
         .events()
@@ -119,7 +115,7 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         .any(|e| matches!(e, Event::CommandDone { result: Err(_), .. })));
 
     // Clear: drives re-enable in idle with zero torque (no stale command).
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(100);
     let ev = r.events();
     assert!(
@@ -152,19 +148,15 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
 fn host_injected_fault_latches_and_clears() {
     let mut r = rig();
     r.cycle.enable_drives();
-    r.commands
-        .send(Command::SetMode(Mode::Hold).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Hold));
     r.run(200);
-    r.commands
-        .send(Command::InjectFault(fault::ESTOP).into())
-        .unwrap();
+    r.send(Command::InjectFault(fault::ESTOP));
     r.run(100);
     let ev = r.events();
     assert_eq!(r.cycle.latch().flags(), fault::ESTOP, "{ev:?}");
     assert_eq!(r.cycle.mode(), Mode::FaultStop);
     assert!(!r.cycle.bus.truth(0).unwrap().enabled);
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(50);
     assert!(!r.cycle.latch().is_faulted() && r.cycle.mode() == Mode::Idle);
 }
@@ -190,9 +182,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
     };
     let mut r = b.build_sim(NoTelemetry);
     r.cycle.enable_drives();
-    r.commands
-        .send(Command::SetMode(Mode::Hold).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Hold));
     r.run(300);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -222,7 +212,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
         !r.cycle.bus.truth(1).unwrap().enabled,
         "the healthy motor left motor mode too"
     );
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(300);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -250,9 +240,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
 fn bus_off_latches_recovers_and_clears() {
     let mut r = rig();
     r.cycle.enable_drives();
-    r.commands
-        .send(Command::SetMode(Mode::Hold).into())
-        .unwrap();
+    r.send(Command::SetMode(Mode::Hold));
     r.run(200);
     r.events();
     let e = rtobd::bus::decode_error_frame(0x2000_0040, &[0; 8]).unwrap();
@@ -281,7 +269,7 @@ fn bus_off_latches_recovers_and_clears() {
     );
     r.cycle.bus.recover();
     r.run(10);
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(200);
     assert!(
         !r.cycle.latch().is_faulted(),
@@ -337,7 +325,7 @@ fn expired_commands_do_not_run_and_estops_always_latch() {
     assert_eq!(r.cycle.mode(), Mode::FaultStop);
     // Cleared, then an e-stop long past its deadline still latches.
     r.run(500);
-    r.commands.send(Command::ClearFault.into()).unwrap();
+    r.send(Command::ClearFault);
     r.run(100);
     assert!(!r.cycle.latch().is_faulted());
     r.commands
