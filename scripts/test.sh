@@ -38,6 +38,14 @@ else
 fi
 echo "== Debian package"
 bash scripts/build-deb.sh
+echo "== the package under a real systemd: Debian 12 booted with systemd-nspawn"
+systemd_rc=0
+bash scripts/systemd-test.sh || systemd_rc=$?
+if [ "$systemd_rc" = 77 ]; then
+    echo "systemd test SKIPPED (reason above): not counted as passed"
+elif [ "$systemd_rc" != 0 ]; then
+    exit "$systemd_rc"
+fi
 echo "== experiment smoke run (short duration, into a temporary directory)"
 out=$(mktemp -d)
 cargo run --release --quiet --bin rtobd -- experiment --duration 1.5 --out "$out" >/dev/null
