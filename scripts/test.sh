@@ -11,6 +11,14 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
 cargo test --workspace
+echo "== fuzzing: each coverage-guided target for 10 s, fixed seed (scripts/fuzz.sh, nightly)"
+fuzz_rc=0
+FUZZ_SEED=1 bash scripts/fuzz.sh 10 || fuzz_rc=$?
+if [ "$fuzz_rc" = 77 ]; then
+    echo "fuzzing SKIPPED (reason above): not counted as passed; the stable short run above ran"
+elif [ "$fuzz_rc" != 0 ]; then
+    exit "$fuzz_rc"
+fi
 echo "== tests that need root (another user serving a fake control socket)"
 if [ "$(id -u)" = 0 ]; then
     cargo test --test daemon_process -- --ignored

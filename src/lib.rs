@@ -30,6 +30,7 @@ pub mod calib;
 pub mod config;
 pub mod daemon;
 pub mod experiment;
+pub mod fuzz;
 pub mod ipc;
 pub mod monitor;
 pub mod plot;

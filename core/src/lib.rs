@@ -26,6 +26,7 @@ pub mod control;
 pub mod controller;
 pub mod drive;
 pub mod filter;
+pub mod fuzz;
 pub mod ident;
 pub mod model;
 pub mod observer;
