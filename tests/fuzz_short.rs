@@ -5,17 +5,16 @@
 
 use rtobd::fuzz;
 
-/// xorshift64: reproducible inputs.
-struct Rng(u64);
+/// Reproducible inputs: the simulation's SplitMix64.
+struct Rng(rtobd::sim::Rng);
 
 impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(rtobd::sim::Rng::new(seed))
+    }
+
     fn next(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        x
+        self.0.next_u64()
     }
 
     fn below(&mut self, n: usize) -> usize {
@@ -96,7 +95,7 @@ fn config_text_short_run() {
         .iter()
         .map(|f| std::fs::read_to_string(root().join("config").join(f)).unwrap())
         .collect();
-    let mut rng = Rng(0xC0FF_EE00_1234_5678);
+    let mut rng = Rng::new(0xC0FF_EE00_1234_5678);
     let (mut accepted, mut refused) = (0u32, 0u32);
     let mut inputs: Vec<Vec<u8>> = seeds.iter().map(|s| s.clone().into_bytes()).collect();
     for _ in 0..1500 {
@@ -131,7 +130,7 @@ fn control_request_short_run() {
         "identify-velocity slave stop",
         "debug-stall 300",
     ];
-    let mut rng = Rng(0x5EED_0000_0000_0001);
+    let mut rng = Rng::new(0x5EED_0000_0000_0001);
     let (mut accepted, mut refused) = (0u32, 0u32);
     let mut inputs: Vec<Vec<u8>> = seeds.iter().map(|s| s.as_bytes().to_vec()).collect();
     for _ in 0..20_000 {
@@ -168,7 +167,7 @@ fn control_request_short_run() {
 
 /// Random frame records for the bus-facing bodies, plus their regressions.
 fn record_inputs(target: &str, seed: u64, inputs: usize, records: usize) -> Vec<Vec<u8>> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut all: Vec<Vec<u8>> = (0..inputs)
         .map(|_| rng.bytes(records * fuzz::RECORD_BYTES))
         .collect();

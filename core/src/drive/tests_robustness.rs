@@ -1,38 +1,25 @@
 //! Every decoder fed with arbitrary frames: errors, never panics. Deterministic
-//! xorshift generator so failures are reproducible.
+//! generator (the simulation's SplitMix64) so failures are reproducible.
 
 use super::cia402::sdo::{SdoRequest, SdoResponse};
 use super::cia402::NodeId;
 use super::*;
 
-struct XorShift(u64);
-
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        x
-    }
-}
-
 /// 200 000 frame records for [`crate::fuzz::host_decoders`]: ids concentrated on the ones
 /// node 1's decoders care about, plus random ones; every length; random data.
 #[test]
 fn arbitrary_frames_never_panic_and_errors_leave_feedback_unchanged() {
-    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
+    let mut rng = crate::sim::Rng::new(0x9E37_79B9_7F4A_7C15);
     let mut data = Vec::with_capacity(200_000 * crate::fuzz::RECORD_BYTES);
     for _ in 0..200_000u32 {
-        let r = rng.next();
+        let r = rng.next_u64();
         let id = match r % 4 {
             0 => (r >> 8) as u16 & 0x7FF,
             _ => [0x000, 0x080, 0x081, 0x181, 0x281, 0x581, 0x601, 0x701][(r >> 8) as usize % 8],
         };
         data.extend_from_slice(&id.to_le_bytes());
         data.push((r >> 20) as u8 % 9);
-        data.extend_from_slice(&rng.next().to_le_bytes());
+        data.extend_from_slice(&rng.next_u64().to_le_bytes());
         data.extend_from_slice(&((r >> 40) as u16).to_le_bytes());
     }
     let counts = crate::fuzz::host_decoders(&data);
