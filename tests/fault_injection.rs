@@ -26,6 +26,17 @@ enum Injection {
     WakeLate(u64),
     /// The node's controlwords never reach it (RPDO1 0x200 + node dropped).
     CommandsLost(u8),
+    /// The node's TPDO1 (statusword, torque, position) arrives cut to 4 bytes.
+    ShortFeedback(u8),
+    /// The node's TPDO1 statusword reads this value (the drive left its state).
+    Statusword(u8, u16),
+    /// One EMCY from the node (over-current, 0x2310) arrives with the next frames.
+    Emcy(u8),
+    /// One error frame: the controller went error-passive (receive and transmit
+    /// counters 128), the bus itself still carrying frames.
+    ErrorPassive,
+    /// The interface is down: sends fail (ENETDOWN) and nothing arrives.
+    InterfaceDown,
 }
 
 struct FaultBus {
@@ -41,6 +52,7 @@ impl CanBus for FaultBus {
     fn send(&mut self, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
         match self.injection {
             Injection::SendFails => (0, Err(BusSendError::BusOff)),
+            Injection::InterfaceDown => (0, Err(BusSendError::InterfaceDown)),
             Injection::CommandsLost(n) => {
                 let kept: Vec<CanFrame> = frames
                     .iter()
@@ -55,6 +67,30 @@ impl CanBus for FaultBus {
     }
 
     fn receive(&mut self, deadline_ns: u64) -> Result<Option<BusEvent>, BusReceiveError> {
+        match self.injection {
+            Injection::Emcy(n) => {
+                self.injection = Injection::None;
+                let emcy =
+                    CanFrame::new(0x80 + u32::from(n), &[0x10, 0x23, 0x02, 0, 0, 0, 0, 0]).unwrap();
+                return Ok(Some(BusEvent::Frame(rtobd::bus::RxFrame {
+                    frame: emcy,
+                    timestamp_ns: self.inner.now_ns(),
+                })));
+            }
+            Injection::ErrorPassive => {
+                self.injection = Injection::None;
+                // CAN_ERR_CRTL with RX and TX passive, counters 128 / 128.
+                let e =
+                    rtobd::bus::decode_error_frame(0x2000_0004, &[0, 0x30, 0, 0, 0, 0, 128, 128])
+                        .unwrap();
+                return Ok(Some(BusEvent::Error(e)));
+            }
+            Injection::InterfaceDown => {
+                self.inner.sleep_until(deadline_ns);
+                return Ok(None);
+            }
+            _ => {}
+        }
         loop {
             match self.inner.receive(deadline_ns)? {
                 Some(BusEvent::Frame(f))
@@ -66,6 +102,19 @@ impl CanBus for FaultBus {
                     continue
                 }
                 Some(BusEvent::Frame(mut f)) => {
+                    let tpdo1_of = |n: u8| f.frame.id() == 0x180 + u32::from(n);
+                    match self.injection {
+                        Injection::ShortFeedback(n) if tpdo1_of(n) => {
+                            f.frame = CanFrame::new(f.frame.id(), &f.frame.data()[..4]).unwrap();
+                        }
+                        Injection::Statusword(n, sw) if tpdo1_of(n) => {
+                            let mut b = [0u8; 8];
+                            b.copy_from_slice(f.frame.data());
+                            b[..2].copy_from_slice(&sw.to_le_bytes());
+                            f.frame = CanFrame::new(f.frame.id(), &b).unwrap();
+                        }
+                        _ => {}
+                    }
                     if let Injection::PositionOffset(n, counts) = self.injection {
                         if f.frame.id() == 0x180 + u32::from(n) && f.frame.data().len() == 8 {
                             let d = f.frame.data();
@@ -262,4 +311,78 @@ fn moving_past_the_position_and_velocity_limits_latches_them() {
         "latched at {theta} rad, limit 1 rad"
     );
     assert_safe_state(&mut r);
+}
+
+#[test]
+fn short_feedback_frames_are_refused_and_become_feedback_lost() {
+    let mut r = rig();
+    let missing_allowed = RigBuilder::cia402(&[1]).limits.feedback_missing_cycles as usize;
+    r.cycle.bus.injection = Injection::ShortFeedback(2);
+    let k = cycles_until(&mut r, fault::FEEDBACK_LOST, 50);
+    assert_eq!(k, missing_allowed, "the cut frames count as no feedback");
+    assert_safe_state(&mut r);
+}
+
+#[test]
+fn a_drive_that_leaves_operation_enabled_stops_everything() {
+    let mut r = rig();
+    // Switch on disabled (bit 6), no fault bit: the drive dropped out on its own.
+    r.cycle.bus.injection = Injection::Statusword(2, 0x0040);
+    let k = cycles_until(&mut r, fault::DRIVE_DISABLED, 100);
+    assert_eq!(k, 1, "in the cycle its statusword arrives");
+    assert_ne!(r.cycle.latch().axis_mask() & 0b10, 0, "axis 1 named");
+    assert_safe_state(&mut r);
+}
+
+#[test]
+fn an_emcy_is_a_drive_fault_in_the_cycle_it_arrives() {
+    let mut r = rig();
+    r.cycle.bus.injection = Injection::Emcy(1);
+    let k = cycles_until(&mut r, fault::DRIVE_FAULT, 5);
+    assert_eq!(k, 1);
+    assert_safe_state(&mut r);
+}
+
+#[test]
+fn an_error_passive_controller_is_reported_and_does_not_stop_the_loop() {
+    let mut r = rig();
+    r.events();
+    r.cycle.bus.injection = Injection::ErrorPassive;
+    r.run(500);
+    assert!(
+        !r.cycle.latch().is_faulted(),
+        "{}",
+        describe_faults(r.cycle.latch().flags())
+    );
+    let events = r.events();
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, rtobd::rt::Event::BusError { .. })),
+        "{events:?}"
+    );
+}
+
+#[test]
+fn an_interface_that_goes_down_and_comes_back() {
+    let mut r = rig();
+    r.cycle.bus.injection = Injection::InterfaceDown;
+    // Nothing arrives and nothing leaves: feedback lost and send failed, both within
+    // `feedback-missing-cycles` (3) cycles.
+    let k = cycles_until(&mut r, fault::SEND_FAILED, 50);
+    assert!(k <= 3, "send failed after {k} cycles");
+    assert_ne!(r.cycle.latch().flags() & fault::FEEDBACK_LOST, 0);
+    r.run(1000);
+    assert_eq!(r.cycle.mode(), Mode::FaultStop);
+    // Back: clear-fault is accepted and the drives come back in idle.
+    r.cycle.bus.injection = Injection::None;
+    r.run(200);
+    r.send(Command::ClearFault);
+    r.run(500);
+    assert!(
+        !r.cycle.latch().is_faulted(),
+        "{}",
+        describe_faults(r.cycle.latch().flags())
+    );
+    assert_eq!(r.cycle.mode(), Mode::Idle);
 }

@@ -90,10 +90,14 @@ pub mod fault {
     pub const SEND_FAILED: u32 = 1 << 11;
     /// A drive did not reach Operation Enabled within its grace time after enabling.
     pub const ENABLE_TIMEOUT: u32 = 1 << 12;
+    /// A drive that was in Operation Enabled left it without the host asking (its own
+    /// quick stop or safe-torque-off input, an internal reaction, a statusword that no
+    /// longer decodes): its joint has lost torque, so every axis stops.
+    pub const DRIVE_DISABLED: u32 = 1 << 13;
 
     /// Every defined bit: its wire name (logs, recordings, the Python reader) and what
     /// an operator reads, lowest bit first.
-    pub const NAMES: [(u32, &str, &str); 12] = [
+    pub const NAMES: [(u32, &str, &str); 13] = [
         (FEEDBACK_LOST, "FEEDBACK_LOST", "feedback lost"),
         (HEARTBEAT_LOST, "HEARTBEAT_LOST", "drive heartbeat lost"),
         (DRIVE_FAULT, "DRIVE_FAULT", "drive fault"),
@@ -109,6 +113,11 @@ pub mod fault {
             ENABLE_TIMEOUT,
             "ENABLE_TIMEOUT",
             "drive did not enable in time",
+        ),
+        (
+            DRIVE_DISABLED,
+            "DRIVE_DISABLED",
+            "drive left operation enabled",
         ),
     ];
 
@@ -149,7 +158,7 @@ mod tests {
         // The wire format's bit numbers, written out: a renumbering must fail here.
         let bits: Vec<u32> = fault::NAMES.iter().map(|n| n.0.trailing_zeros()).collect();
         assert_eq!(bits, [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12]);
-        assert_eq!(fault::ALL, 0x1EFF);
+        assert_eq!(fault::ALL, 0x3EFF);
         assert_eq!(
             fault::names(fault::DRIVE_FAULT | fault::ESTOP | 1 << 8 | 1 << 20).collect::<Vec<_>>(),
             ["DRIVE_FAULT", "ESTOP"]

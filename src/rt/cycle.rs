@@ -844,7 +844,9 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             };
             // Disabled drives are not supervised: nothing is powered, and their feedback may
             // legitimately stop. While a drive is still enabling, only the grace expiring
-            // counts (it did not come up).
+            // counts (it did not come up). Once enabled, a drive must stay so until the host
+            // disables it: any other status (a drive fault aside, which the supervisor
+            // names) means its joint lost torque.
             if fb.status == crate::drive::AxisStatus::Enabled {
                 a.enable_deadline_ns = None;
             }
@@ -858,7 +860,16 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                     0
                 }
             } else {
+                let dropped_out = !matches!(
+                    fb.status,
+                    crate::drive::AxisStatus::Enabled | crate::drive::AxisStatus::Fault
+                );
                 a.supervisor.check(&obs, self.elapsed_periods)
+                    | if dropped_out {
+                        fault::DRIVE_DISABLED
+                    } else {
+                        0
+                    }
             };
             raised[i] = f;
             if o.saturated {
