@@ -157,7 +157,7 @@ mod tests {
     fn fault_bits_are_the_documented_wire_numbers() {
         // The wire format's bit numbers, written out: a renumbering must fail here.
         let bits: Vec<u32> = fault::NAMES.iter().map(|n| n.0.trailing_zeros()).collect();
-        assert_eq!(bits, [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12]);
+        assert_eq!(bits, [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13]);
         assert_eq!(fault::ALL, 0x3EFF);
         assert_eq!(
             fault::names(fault::DRIVE_FAULT | fault::ESTOP | 1 << 8 | 1 << 20).collect::<Vec<_>>(),
