@@ -12,6 +12,7 @@
 //! | [`units`], [`model`], [`filter`], [`observer`], [`control`], [`step`], [`ident`], [`drive`], [`sim`], [`wire`] | re-exported from [`rtobd_core`] |
 //! | [`calib`] | the core's calibration procedures, run over the real-time cycle on any bus, and their TOML files |
 //! | [`config`] | the TOML configuration, validated at start-up (each error names key, value and fix) |
+//! | [`urdf`] | URDF files (urdf-rs) -> the core's arm model: the serial chain, fixed links welded |
 //! | [`bus`] | CanBus trait: SocketCAN, in-process simulated bus, bus-load arithmetic (I/O) |
 //! | [`rt`] | the real-time cycle over a bus, scheduling, start-up of the drives; the core's controller and safety latch |
 //! | [`ipc`] | iceoryx2 publishers and subscribers, recorder (CSV, MCAP), Foxglove bridge, ground truth service |
@@ -37,5 +38,6 @@ pub mod plot;
 pub mod rt;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod urdf;
 
 pub use rtobd_core::{control, drive, filter, ident, model, observer, sim, step, units, wire};

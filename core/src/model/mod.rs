@@ -1,4 +1,5 @@
-//! Plant physics of one joint: DC motor, gearbox, gravity link, friction (pure).
+//! Plant physics of one joint: DC motor, gearbox, gravity link, friction (pure); and of a
+//! whole serial arm ([`arm`]: URDF chain, g(q), M(q), C(q, q_dot)q_dot).
 //!
 //! The joint is modelled on the motor side (the paper's eq. 21):
 //! `J_eff*theta_ddot + B*theta_dot + tau_f(theta_dot) + (r/eta)*tau_g(theta_L) + tau_ext = Kt*i`
@@ -6,6 +7,7 @@
 //! `tau_g = m*g*l_c*cos(theta_L + offset)` (eq. 22). All torques here are motor-side N*m
 //! unless a name says `_load_`.
 
+pub mod arm;
 mod friction;
 mod link;
 mod motor;

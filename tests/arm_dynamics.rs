@@ -1,0 +1,171 @@
+//! The arm model against Pinocchio, the field's reference implementation, on the shipped
+//! URDFs: inverse dynamics (RNEA), gravity, mass matrix (CRBA), Coriolis/centrifugal
+//! torques, and forward dynamics solved from M(q) and the bias torques (checked against
+//! Pinocchio's ABA), at a few hundred random states each.
+//!
+//! The reference numbers are tests/data/arm/*.json, written by scripts/arm-reference.py
+//! (Pinocchio 4.1.0 from PyPI `pin`); each records the SHA-256 of the URDF it was
+//! computed from, so a changed URDF without regenerated data fails here.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use rtobd::model::arm::{JointArray, MAX_ARM_JOINTS};
+use rtobd::urdf::{arm_from_urdf, UrdfArm};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+/// Largest relative difference allowed: |ours - pinocchio| <= TOL * max(|pinocchio|, scale),
+/// where scale is the largest magnitude of that quantity over the sample (so entries that
+/// are zero up to rounding are compared at the quantity's own scale).
+const TOL: f64 = 1e-9;
+
+struct Reference {
+    arm: UrdfArm,
+    json: Value,
+}
+
+fn load(stem: &str) -> Reference {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let json: Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join(format!("tests/data/arm/{stem}.json"))).unwrap(),
+    )
+    .unwrap();
+    let urdf_path = root.join(json["urdf"].as_str().unwrap());
+    let urdf = std::fs::read(&urdf_path).unwrap();
+    let digest: String = Sha256::digest(&urdf)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(
+        digest,
+        json["urdf_sha256"].as_str().unwrap(),
+        "{} changed since its reference data was made: run \
+         `$(bash scripts/pinocchio-venv.sh) scripts/arm-reference.py`",
+        urdf_path.display()
+    );
+    let g: Vec<f64> = serde_json::from_value(json["gravity_m_s2"].clone()).unwrap();
+    let arm = arm_from_urdf(
+        std::str::from_utf8(&urdf).unwrap(),
+        Vector3::new(g[0], g[1], g[2]),
+    )
+    .unwrap();
+    Reference { arm, json }
+}
+
+fn array(v: &Value) -> JointArray {
+    let values: Vec<f64> = serde_json::from_value(v.clone()).unwrap();
+    let mut a = [0.0; MAX_ARM_JOINTS];
+    a[..values.len()].copy_from_slice(&values);
+    a
+}
+
+/// Compares `ours` with `theirs` entry by entry; returns the worst relative difference.
+fn compare(what: &str, sample: usize, ours: &[f64], theirs: &[f64], scale: f64) -> f64 {
+    assert_eq!(ours.len(), theirs.len());
+    let mut worst: f64 = 0.0;
+    for (i, (a, b)) in ours.iter().zip(theirs).enumerate() {
+        let rel = (a - b).abs() / b.abs().max(scale);
+        assert!(
+            rel <= TOL,
+            "{what}, sample {sample}, entry {i}: rtobd {a:e}, Pinocchio {b:e} (relative {rel:e})"
+        );
+        worst = worst.max(rel);
+    }
+    worst
+}
+
+fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
+    let Reference { arm, json } = load(stem);
+    let n = arm.model.joint_count();
+    assert_eq!(arm.joint_names, joints);
+    let pin_names: Vec<String> = serde_json::from_value(json["joint_names"].clone()).unwrap();
+    assert_eq!(arm.joint_names, pin_names, "same chain order as Pinocchio");
+    assert!((arm.model.moving_mass_kg() - moving_mass_kg).abs() < 1e-12);
+    assert!((json["moving_mass_kg"].as_f64().unwrap() - moving_mass_kg).abs() < 1e-12);
+
+    let samples = json["samples"].as_array().unwrap();
+    assert!(samples.len() >= 200, "a few hundred states");
+    let scale_of = |key: &str| {
+        samples
+            .iter()
+            .flat_map(|s| serde_json::from_value::<Vec<Value>>(s[key].clone()).unwrap())
+            .flat_map(|v| match v {
+                Value::Array(row) => row.iter().map(|x| x.as_f64().unwrap().abs()).collect(),
+                x => vec![x.as_f64().unwrap().abs()],
+            })
+            .fold(0.0, f64::max)
+    };
+    let mut worst = [0.0_f64; 5];
+    for (k, s) in samples.iter().enumerate() {
+        let (q, qd, qdd) = (
+            array(&s["q_rad"]),
+            array(&s["qd_rad_s"]),
+            array(&s["qdd_rad_s2"]),
+        );
+        let tau = arm.model.inverse_dynamics_nm(&q, &qd, &qdd);
+        let want = array(&s["inverse_dynamics_nm"]);
+        worst[0] = worst[0].max(compare(
+            "RNEA",
+            k,
+            &tau[..n],
+            &want[..n],
+            scale_of("inverse_dynamics_nm"),
+        ));
+        let g = arm.model.gravity_torques_nm(&q);
+        worst[1] = worst[1].max(compare(
+            "gravity",
+            k,
+            &g[..n],
+            &array(&s["gravity_nm"])[..n],
+            scale_of("gravity_nm"),
+        ));
+        let c = arm.model.coriolis_torques_nm(&q, &qd);
+        worst[2] = worst[2].max(compare(
+            "Coriolis",
+            k,
+            &c[..n],
+            &array(&s["coriolis_nm"])[..n],
+            scale_of("coriolis_nm"),
+        ));
+        let m = arm.model.mass_matrix_kg_m2(&q);
+        let rows: Vec<Vec<f64>> = serde_json::from_value(s["mass_matrix_kg_m2"].clone()).unwrap();
+        let m_scale = scale_of("mass_matrix_kg_m2");
+        for (i, row) in rows.iter().enumerate() {
+            worst[3] = worst[3].max(compare(&format!("M row {i}"), k, &m[i][..n], row, m_scale));
+        }
+        // Forward dynamics from our M and bias: q_ddot = M^-1 (tau - C q_dot - g).
+        let tau_in = array(&s["aba_tau_nm"]);
+        let mass = DMatrix::from_fn(n, n, |i, j| m[i][j]);
+        let bias = DVector::from_fn(n, |i, _| tau_in[i] - c[i] - g[i]);
+        let qdd_ours = mass
+            .cholesky()
+            .expect("M(q) positive definite")
+            .solve(&bias);
+        worst[4] = worst[4].max(compare(
+            "forward dynamics",
+            k,
+            qdd_ours.as_slice(),
+            &array(&s["aba_qdd_rad_s2"])[..n],
+            scale_of("aba_qdd_rad_s2"),
+        ));
+    }
+    eprintln!(
+        "{stem}: {} states, worst relative difference RNEA {:.1e}, gravity {:.1e}, Coriolis {:.1e}, M {:.1e}, forward dynamics {:.1e}",
+        samples.len(),
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+}
+
+#[test]
+fn master_3dof_matches_pinocchio() {
+    check("master-3dof", &["yaw", "shoulder", "elbow"], 2.0);
+}
+
+#[test]
+fn slave_7dof_matches_pinocchio() {
+    check(
+        "slave-7dof",
+        &["j1", "j2", "j3", "j4", "j5", "j6", "j7"],
+        7.5,
+    );
+}
