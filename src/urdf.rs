@@ -311,7 +311,10 @@ mod tests {
         ]);
         let arm = arm_from_urdf(&text, G).unwrap();
         assert_eq!(arm.joint_names, ["j1", "j2"]);
-        assert_eq!((arm.base_link.as_str(), arm.tip_link.as_str()), ("base", "flange"));
+        assert_eq!(
+            (arm.base_link.as_str(), arm.tip_link.as_str()),
+            ("base", "flange")
+        );
         // The base's 1 kg is dropped; the flange's is welded into b.
         assert_eq!(arm.model.moving_mass_kg(), 3.0);
         assert_eq!(arm.limits[0].upper_rad, 1.0);
@@ -344,10 +347,16 @@ mod tests {
             err(&[link("base"), joint("j", "revolute", "base", "ghost")]),
             "joint \"j\" names link \"ghost\", which the file does not define"
         );
-        let mimic = joint("j2", "revolute", "a", "b")
-            .replace("</joint>", r#"<mimic joint="j1"/></joint>"#);
+        let mimic =
+            joint("j2", "revolute", "a", "b").replace("</joint>", r#"<mimic joint="j1"/></joint>"#);
         assert_eq!(
-            err(&[link("base"), link("a"), link("b"), joint("j1", "revolute", "base", "a"), mimic]),
+            err(&[
+                link("base"),
+                link("a"),
+                link("b"),
+                joint("j1", "revolute", "base", "a"),
+                mimic
+            ]),
             "joint \"j2\" mimics another joint; mimic joints are not supported"
         );
         let bad_inertia = link("a").replace(r#"ixx="0.01""#, r#"ixx="0.5""#);
@@ -355,7 +364,10 @@ mod tests {
             err(&[link("base"), bad_inertia, joint("j", "revolute", "base", "a")]),
             "link \"a\": the inertia matrix must have non-negative principal moments that satisfy the triangle inequality (each <= the sum of the other two)"
         );
-        assert!(arm_from_urdf("<robot", G).unwrap_err().to_string().starts_with("not a URDF: "));
+        assert!(arm_from_urdf("<robot", G)
+            .unwrap_err()
+            .to_string()
+            .starts_with("not a URDF: "));
         let zero_axis = joint("j", "revolute", "base", "a").replace("0 1 0", "0 0 0");
         assert_eq!(
             err(&[link("base"), link("a"), zero_axis]),

@@ -9,6 +9,8 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use rtobd::model::arm::{JointArray, MAX_ARM_JOINTS};
+use rtobd::model::{FrictionParams, MotorParams};
+use rtobd::sim::{ArmMotor, ArmPlant, ArmPlantConfig};
 use rtobd::urdf::{arm_from_urdf, UrdfArm};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
@@ -95,7 +97,31 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
             })
             .fold(0.0, f64::max)
     };
-    let mut worst = [0.0_f64; 5];
+    // The simulated arm with ideal motors (no rotor inertia, friction or damping; r = 1,
+    // K_t = 1 N*m/A): its acceleration is Pinocchio's forward dynamics (ABA).
+    let ideal = ArmMotor {
+        motor: MotorParams {
+            inertia_kg_m2: 0.0,
+            torque_constant_nm_per_a: 1.0,
+            back_emf_v_s_per_rad: 1.0,
+            resistance_ohm: 1.0,
+            damping_nm_s_per_rad: 0.0,
+        },
+        friction: FrictionParams::NONE,
+        ratio: 1.0,
+        efficiency: 1.0,
+        zero_offset_rad: 0.0,
+    };
+    let plant = ArmPlant::new(
+        ArmPlantConfig {
+            model: arm.model,
+            motors: [ideal; MAX_ARM_JOINTS],
+            max_substep_s: 1e-4,
+            friction_smoothing_rad_s: 0.01,
+        },
+        &[0.0; MAX_ARM_JOINTS],
+    );
+    let mut worst = [0.0_f64; 6];
     for (k, s) in samples.iter().enumerate() {
         let (q, qd, qdd) = (
             array(&s["q_rad"]),
@@ -148,11 +174,19 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
             &array(&s["aba_qdd_rad_s2"])[..n],
             scale_of("aba_qdd_rad_s2"),
         ));
+        let qdd_plant = plant.acceleration(&q, &qd, &tau_in, &[0.0; MAX_ARM_JOINTS]);
+        worst[5] = worst[5].max(compare(
+            "simulated arm",
+            k,
+            &qdd_plant[..n],
+            &array(&s["aba_qdd_rad_s2"])[..n],
+            scale_of("aba_qdd_rad_s2"),
+        ));
     }
     eprintln!(
-        "{stem}: {} states, worst relative difference RNEA {:.1e}, gravity {:.1e}, Coriolis {:.1e}, M {:.1e}, forward dynamics {:.1e}",
+        "{stem}: {} states, worst relative difference RNEA {:.1e}, gravity {:.1e}, Coriolis {:.1e}, M {:.1e}, forward dynamics {:.1e}, simulated arm {:.1e}",
         samples.len(),
-        worst[0], worst[1], worst[2], worst[3], worst[4]
+        worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]
     );
 }
 

@@ -6,7 +6,7 @@
 //! (motor side, N*m, in nominal-K_t units: the drive is asked for `K_tn*i_ref`) and the
 //! estimates. Everything is preallocated in [`Controller::new`].
 
-use crate::control::{BilateralController, BilateralGains};
+use crate::control::{ArmCoupling, BilateralController, BilateralGains};
 use crate::observer::RtobModel;
 pub use crate::step::{exact_axis_spec, AxisLaw, AxisLoop, AxisOutput, AxisSpec};
 
@@ -73,6 +73,8 @@ pub struct Controller {
     period_s: f64,
     /// Loop periods the coming step spans (more than 1 after an overrun).
     step_periods: u32,
+    /// Arms whose gravity g(q) replaces their axes' per-joint models.
+    arms: Vec<ArmCoupling>,
 }
 
 impl Controller {
@@ -96,7 +98,26 @@ impl Controller {
             stop_elapsed: 0,
             period_s,
             step_periods: 1,
+            arms: Vec::new(),
         }
+    }
+
+    /// The same controller with `arms`: each cycle, each arm's g(q) at its axes' angles
+    /// replaces those axes' gravity models in the RTOB and in gravity hold. Every joint's
+    /// axis must exist.
+    pub fn with_arms(mut self, arms: &[ArmCoupling]) -> Self {
+        for arm in arms {
+            for j in arm.joint_axes() {
+                assert!(
+                    j.axis < self.axes.len(),
+                    "arm joint on axis {} of {}",
+                    j.axis,
+                    self.axes.len()
+                );
+            }
+        }
+        self.arms = arms.to_vec();
+        self
     }
 
     pub fn mode(&self) -> Mode {
@@ -197,6 +218,19 @@ impl Controller {
     pub fn step(&mut self, theta_rad: &[Option<f64>], out: &mut [AxisOutput]) {
         let n = self.axes.len().min(theta_rad.len()).min(out.len());
         let periods = std::mem::replace(&mut self.step_periods, 1);
+        for arm in &self.arms {
+            let axes = &self.axes;
+            let gravity = arm.gravity_motor_nm(|a| {
+                theta_rad
+                    .get(a)
+                    .copied()
+                    .flatten()
+                    .unwrap_or_else(|| axes[a].last_theta_rad())
+            });
+            for (j, g) in arm.joint_axes().iter().zip(gravity) {
+                self.axes[j.axis].set_arm_gravity(g);
+            }
+        }
         for i in 0..n {
             out[i].estimate = self.axes[i].estimate(theta_rad[i], periods);
         }

@@ -122,6 +122,11 @@ pub struct AxisLoop {
     blend_from_nm: f64,
     blend_left: u32,
     blend_cycles: u32,
+    /// The arm's gravity at this axis's motor for the coming step (set each cycle by the
+    /// controller of an arm axis), N*m; replaces the per-joint model in RTOB and hold.
+    arm_gravity_nm: Option<f64>,
+    /// The arm's gravity at the last fresh sample (the RTOB's time alignment).
+    arm_gravity_at_sample_nm: Option<f64>,
 }
 
 impl AxisLoop {
@@ -145,7 +150,16 @@ impl AxisLoop {
             blend_from_nm: 0.0,
             blend_left: 0,
             blend_cycles: 0,
+            arm_gravity_nm: None,
+            arm_gravity_at_sample_nm: None,
         }
+    }
+
+    /// The arm's gravity torque at this axis's motor for the coming step, N*m (physical,
+    /// at the angles of this cycle): used instead of the axis's own gravity model by the
+    /// RTOB and by gravity hold. Real-time safe.
+    pub fn set_arm_gravity(&mut self, gravity_motor_nm: f64) {
+        self.arm_gravity_nm = Some(gravity_motor_nm);
     }
 
     pub fn spec(&self) -> &AxisSpec {
@@ -223,7 +237,13 @@ impl AxisLoop {
             self.current_sum = 0.0;
             self.feedforward_sum = 0.0;
             self.last_theta_rad = theta;
-            self.last_estimate = self.estimator.update(theta, current, feedforward);
+            let gravity = self
+                .arm_gravity_nm
+                .map(|now| (self.arm_gravity_at_sample_nm.unwrap_or(now), now));
+            self.arm_gravity_at_sample_nm = self.arm_gravity_nm;
+            self.last_estimate =
+                self.estimator
+                    .update_with_gravity(theta, current, feedforward, gravity);
         }
         self.last_estimate
     }
@@ -239,13 +259,19 @@ impl AxisLoop {
         match law {
             AxisLaw::Zero => (0.0, 0.0),
             AxisLaw::Hold => {
-                let hold = match s.hold_gravity {
-                    Some(gravity) => GravityHold {
+                let hold = match (self.arm_gravity_nm, s.hold_gravity) {
+                    // The arm's physical gravity, commanded in nominal units (K_tn*i).
+                    (Some(arm_nm), _) => {
+                        arm_nm * s.nominal.torque_constant_nm_per_a
+                            / s.rtob_model.torque_constant_nm_per_a
+                            - s.hold_damping_nm_s_per_rad * e.omega_rad_s
+                    }
+                    (None, Some(gravity)) => GravityHold {
                         damping_nm_s_per_rad: s.hold_damping_nm_s_per_rad,
                         gravity,
                     }
                     .torque_nm(e.theta_rad, e.omega_rad_s),
-                    None => -s.hold_damping_nm_s_per_rad * e.omega_rad_s,
+                    (None, None) => -s.hold_damping_nm_s_per_rad * e.omega_rad_s,
                 };
                 (hold + ff, ff)
             }

@@ -12,6 +12,7 @@
 //! `nominal`, `rtob_model`, `drive_config`, `plant_config`, `environment`, ...) and
 //! [`PairSettings::bilateral_gains`].
 
+mod arm;
 mod axis;
 mod bus_load;
 mod calibration;
@@ -41,6 +42,7 @@ mod tests_shipped;
 #[cfg(test)]
 mod tests_support;
 
+pub use arm::{ArmJointSettings, ArmSettings, LoadedArm, DEFAULT_ARM_GRAVITY_M_S2};
 pub use axis::{AxisLimits, AxisSettings, MAX_AXES};
 pub use bus_load::cycle_frames;
 pub use daemon::{BusSettings, DaemonSettings, ALLOWED_LOOP_RATES_HZ};
@@ -89,6 +91,8 @@ pub struct Config {
     pub ipc: IpcSettings,
     pub axes: Vec<AxisSettings>,
     pub pairs: Vec<PairSettings>,
+    /// `[[arm]]`s: URDF arms whose joints are axes (their URDFs are read by [`Config::load`]).
+    pub arms: Vec<ArmSettings>,
     /// Worst-case load of one cycle's frames at the nominal bitrate.
     pub bus_load: BusLoad,
     /// Legal but doubtful settings, one sentence each (printed at start-up).
@@ -115,6 +119,12 @@ impl Config {
         let mut cfg = Self::from_toml_str(&text).map_err(|e| e.in_file(path))?;
         let base = path.parent().unwrap_or(Path::new("."));
         calibration::apply_calibrations(&mut cfg, base).map_err(|mut e| {
+            e.line = parse::parse(&text)
+                .ok()
+                .and_then(|(_, index)| index.line_of(&e.path));
+            e.in_file(path)
+        })?;
+        arm::apply_arms(&mut cfg, base).map_err(|mut e| {
             e.line = parse::parse(&text)
                 .ok()
                 .and_then(|(_, index)| index.line_of(&e.path));
@@ -198,6 +208,21 @@ impl Config {
             }
             pairs.push(p);
         }
+        let mut in_arm = vec![None; axes.len()];
+        let mut arms: Vec<ArmSettings> = Vec::with_capacity(raw.arm.len());
+        for (i, a) in raw.arm.iter().enumerate() {
+            let a = arm::arm(i, a, &axes, &mut in_arm)?;
+            if let Some(j) = arms.iter().position(|b| b.name == a.name) {
+                return Err(ConfigError::new(
+                    format!("arm[{i}].name"),
+                    format!(
+                        "{:?} is also the name of arm[{j}]; arm names must be unique",
+                        a.name
+                    ),
+                ));
+            }
+            arms.push(a);
+        }
         if daemon.mode_at_start == StartMode::Bilateral && pairs.is_empty() {
             return Err(ConfigError::new(
                 "daemon.mode-at-start",
@@ -211,6 +236,7 @@ impl Config {
             ipc,
             axes,
             pairs,
+            arms,
             bus_load,
             warnings,
         })

@@ -19,6 +19,7 @@ pub struct RawConfig {
     pub ipc: RawIpc,
     pub axis: Vec<RawAxis>,
     pub pair: Vec<RawPair>,
+    pub arm: Vec<RawArm>,
 }
 
 /// `[daemon]`.
@@ -345,4 +346,23 @@ pub struct RawSideGains {
     pub kp_per_s2: Option<f64>,
     pub kd_per_s: Option<f64>,
     pub kf: Option<f64>,
+}
+
+/// `[[arm]]`: a URDF serial arm whose revolute joints are axes.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RawArm {
+    pub name: Option<String>,
+    pub urdf: Option<PathBuf>,
+    pub gravity_m_s2: Option<Vec<f64>>,
+    pub joints: Option<Vec<RawArmJoint>>,
+}
+
+/// One entry of `[[arm]] joints`: a URDF joint and the axis that drives it.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RawArmJoint {
+    pub urdf_joint: Option<String>,
+    pub axis: Option<String>,
+    pub zero_offset_rad: Option<f64>,
 }

@@ -129,9 +129,69 @@ pub fn report(c: &Config) -> String {
             side(&g.slave)
         );
     }
+    for (i, a) in c.arms.iter().enumerate() {
+        arm_lines(&mut out, c, i, a);
+    }
     let _ = writeln!(out, "warnings: {}", c.warnings.len());
     for w in &c.warnings {
         let _ = writeln!(out, "  - {w}");
     }
     out
+}
+
+/// An arm: its URDF, and per joint the axis, the URDF limits and, at the axes' zero
+/// (q = the offsets), the gravity torque and the arm inertia the joint sees, link side and
+/// reflected to the motor.
+fn arm_lines(out: &mut String, c: &Config, index: usize, arm: &super::ArmSettings) {
+    let g = arm.gravity_base_m_s2;
+    let Some(loaded) = &arm.loaded else {
+        let _ = writeln!(
+            out,
+            "arm[{index}] {:?}: {} (not read: only a configuration loaded from a file reads its URDF)",
+            arm.name,
+            arm.urdf.display()
+        );
+        return;
+    };
+    let u = &loaded.urdf;
+    let _ = writeln!(
+        out,
+        "arm[{index}] {:?}: {} (robot {:?}, {} -> {}), {} joints, moving mass {} kg, gravity [{}, {}, {}] m/s^2",
+        arm.name,
+        loaded.path.display(),
+        u.robot_name,
+        u.base_link,
+        u.tip_link,
+        u.model.joint_count(),
+        num(u.model.moving_mass_kg()),
+        num(g[0]),
+        num(g[1]),
+        num(g[2])
+    );
+    let mut q = [0.0; crate::model::arm::MAX_ARM_JOINTS];
+    for (qi, j) in q.iter_mut().zip(&arm.joints) {
+        *qi = j.zero_offset_rad;
+    }
+    let gravity = u.model.gravity_torques_nm(&q);
+    let mass = u.model.mass_matrix_kg_m2(&q);
+    for (i, (j, limit)) in arm.joints.iter().zip(&u.limits).enumerate() {
+        let axis = &c.axes[j.axis];
+        let r_over_eta = axis.gearbox.load_to_motor_torque();
+        let r = axis.gearbox.ratio;
+        let _ = writeln!(
+            out,
+            "  {:?} -> axis {:?}: q = {} * theta + {} rad; URDF limits [{}, {}] rad, {} N*m; at the offsets g {} N*m (motor {} N*m), M_ii {:.4e} kg*m^2 (motor {:.4e})",
+            j.urdf_joint,
+            axis.name,
+            num(r),
+            num(j.zero_offset_rad),
+            num(limit.lower_rad),
+            num(limit.upper_rad),
+            num(limit.effort_nm),
+            num(gravity[i]),
+            num(r_over_eta * gravity[i]),
+            mass[i][i],
+            r * r / axis.gearbox.efficiency * mass[i][i]
+        );
+    }
 }

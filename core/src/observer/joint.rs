@@ -180,6 +180,19 @@ impl JointEstimator {
         current_held_a: f64,
         feedforward_held_nm: f64,
     ) -> JointEstimate {
+        self.update_with_gravity(theta_rad, current_held_a, feedforward_held_nm, None)
+    }
+
+    /// [`Self::update`] with gravity computed by the caller, replacing the RTOB model's own
+    /// (an arm's g(q), which depends on the other joints' angles): `Some((at the previous
+    /// sample, at this one))`, N*m at the motor. Real-time safe.
+    pub fn update_with_gravity(
+        &mut self,
+        theta_rad: f64,
+        current_held_a: f64,
+        feedforward_held_nm: f64,
+        gravity_nm: Option<(f64, f64)>,
+    ) -> JointEstimate {
         let v = self.velocity.update(theta_rad);
         if !self.primed {
             self.primed = true;
@@ -190,6 +203,8 @@ impl JointEstimator {
         let current_mid_a = 0.5 * (current_held_a + self.current_prev_a);
         let feedforward_mid_nm = 0.5 * (feedforward_held_nm + self.feedforward_prev_nm);
         let m = &self.rtob_model;
+        let (gravity_prev_nm, gravity_now_nm) = gravity_nm
+            .unwrap_or_else(|| (m.gravity_nm(self.theta_prev_rad), m.gravity_nm(theta_rad)));
         let nominal_torque = self.nominal.torque_constant_nm_per_a * current_mid_a;
         let dob_u = self.dob_input.update(nominal_torque);
         let residual_u = self
@@ -198,7 +213,7 @@ impl JointEstimator {
         let rtob_u = self.rtob_input.update(
             m.torque_constant_nm_per_a * current_mid_a
                 - m.friction_nm(v.previous_instant_rad_s)
-                - m.gravity_nm(self.theta_prev_rad),
+                - gravity_prev_nm,
         );
         self.current_prev_a = current_held_a;
         self.feedforward_prev_nm = feedforward_held_nm;
@@ -209,7 +224,7 @@ impl JointEstimator {
             dob_nm: self.dob.update(dob_u, v.filtered_rad_s),
             dob_residual_nm: self.dob_residual.update(residual_u, v.filtered_rad_s),
             rtob_nm: self.rtob.update(rtob_u, v.filtered_rad_s),
-            gravity_nm: m.gravity_nm(theta_rad),
+            gravity_nm: gravity_now_nm,
             friction_nm: m.friction_nm(v.filtered_rad_s),
         }
     }

@@ -7,13 +7,17 @@
 //! opposing disturbances, a spring-damper wall and an operator's hand. Every period it
 //! returns the [`Truth`] that estimates are judged against. [`SimClock`] gives drives
 //! hosted beside a real bus (vcan-sim) their time: the host's, or locked to SYNC.
+//! [`ArmPlant`] integrates a whole URDF arm with a geared motor at every joint (the
+//! coupled dynamics M(q), C, g(q)).
 
+mod arm_plant;
 pub mod clock;
 pub mod drive;
 mod environment;
 mod plant;
 mod rng;
 
+pub use arm_plant::{ArmJointTruth, ArmMotor, ArmPlant, ArmPlantConfig};
 pub use clock::{ClockMode, SimClock};
 
 /// How the in-process simulated bus's time relates to the wall clock.

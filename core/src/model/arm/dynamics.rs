@@ -146,3 +146,48 @@ impl ArmModel {
         tau
     }
 }
+
+/// Pose of one body in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyPose {
+    /// Rotation from the body's frame to the base frame.
+    pub rotation: Matrix3<f64>,
+    /// The body frame's origin in the base frame, m.
+    pub origin_m: Vector3<f64>,
+}
+
+impl ArmModel {
+    /// Forward kinematics: every body's pose in the base frame at `q_rad` (entries past
+    /// the joint count are the identity).
+    pub fn body_poses(&self, q_rad: &JointArray) -> [BodyPose; MAX_ARM_JOINTS] {
+        let mut out = [BodyPose {
+            rotation: Matrix3::identity(),
+            origin_m: Vector3::zeros(),
+        }; MAX_ARM_JOINTS];
+        let mut rotation = Matrix3::identity();
+        let mut origin = Vector3::zeros();
+        for (i, pose) in out.iter_mut().enumerate().take(self.joint_count) {
+            origin += rotation * self.joints[i].placement_translation_m;
+            rotation *= self.body_rotation(i, q_rad[i]);
+            *pose = BodyPose {
+                rotation,
+                origin_m: origin,
+            };
+        }
+        out
+    }
+
+    /// Potential energy of the moving bodies in the gravity field, J (zero with every
+    /// centre of mass at the base origin's height along gravity).
+    pub fn potential_energy_j(&self, q_rad: &JointArray) -> f64 {
+        let poses = self.body_poses(q_rad);
+        self.joints()
+            .iter()
+            .zip(&poses)
+            .map(|(j, p)| {
+                let com = p.origin_m + p.rotation * j.body.com_m;
+                -j.body.mass_kg * self.gravity_base_m_s2.dot(&com)
+            })
+            .sum()
+    }
+}

@@ -18,6 +18,7 @@
 mod dynamics;
 mod inertia;
 
+pub use dynamics::BodyPose;
 pub use inertia::{InertiaError, RigidBodyInertia};
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};

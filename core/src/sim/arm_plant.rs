@@ -1,0 +1,343 @@
+//! A simulated arm: the URDF chain's coupled rigid-body dynamics with a geared DC motor at
+//! every joint, integrated with RK4.
+//!
+//! In URDF (link-side) coordinates, with `q = r*theta + offset` per joint:
+//!
+//! `(M(q) + diag(eta*J_m/r^2))*q_ddot = (eta/r)*(K_t*i - B*theta_dot - tau_f(theta_dot) - tau_ext) - C(q, q_dot)*q_dot - g(q)`
+//!
+//! which is the single-joint eq. 21 (`J_eff = J_m + r^2*J_L/eta`, eq. 20) multiplied by
+//! `eta/r`, with the link's inertia and gravity replaced by the arm's. `tau_ext` is the
+//! external load torque at each motor (load convention, as [`Truth`](super::Truth)'s).
+//! Friction is kinetic with a `tanh` sign (no stiction state: the single-joint
+//! [`Plant`](super::Plant) models sticking; here the arm's coupling is the point).
+
+use crate::model::arm::{ArmModel, JointArray, MAX_ARM_JOINTS};
+use crate::model::{FrictionParams, MotorParams};
+use nalgebra::{SMatrix, SVector};
+
+/// The motor and gearbox at one joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmMotor {
+    pub motor: MotorParams,
+    /// Motor-side friction (bearings and gearbox).
+    pub friction: FrictionParams,
+    /// Gear ratio r, URDF rad per motor rad.
+    pub ratio: f64,
+    pub efficiency: f64,
+    /// URDF angle at motor angle 0, rad.
+    pub zero_offset_rad: f64,
+}
+
+/// How the arm is simulated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPlantConfig {
+    pub model: ArmModel,
+    /// One per chain joint (entries past the joint count unused).
+    pub motors: [ArmMotor; MAX_ARM_JOINTS],
+    /// RK4 substep, s; a period is split into `ceil(T/substep)` equal steps.
+    pub max_substep_s: f64,
+    /// `tanh` width of the friction sign, rad/s (motor side).
+    pub friction_smoothing_rad_s: f64,
+}
+
+/// One joint's ground truth at the end of a period, motor side.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmJointTruth {
+    pub theta_rad: f64,
+    pub omega_rad_s: f64,
+    pub accel_rad_s2: f64,
+    /// The arm's gravity at this motor, `(r/eta)*g_i(q)`, N*m.
+    pub gravity_nm: f64,
+    pub friction_nm: f64,
+    /// The external load torque that acted, N*m.
+    pub external_nm: f64,
+}
+
+/// The simulated arm. Real-time safe: fixed-size state, no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPlant {
+    config: ArmPlantConfig,
+    q_rad: JointArray,
+    qd_rad_s: JointArray,
+    t_s: f64,
+}
+
+type Vector = SVector<f64, MAX_ARM_JOINTS>;
+type Matrix = SMatrix<f64, MAX_ARM_JOINTS, MAX_ARM_JOINTS>;
+
+impl ArmPlant {
+    /// At rest at motor angles `theta_rad` (chain order).
+    pub fn new(config: ArmPlantConfig, theta_rad: &JointArray) -> Self {
+        let mut q_rad = [0.0; MAX_ARM_JOINTS];
+        for (i, q) in q_rad
+            .iter_mut()
+            .enumerate()
+            .take(config.model.joint_count())
+        {
+            let m = &config.motors[i];
+            *q = m.ratio * theta_rad[i] + m.zero_offset_rad;
+        }
+        Self {
+            config,
+            q_rad,
+            qd_rad_s: [0.0; MAX_ARM_JOINTS],
+            t_s: 0.0,
+        }
+    }
+
+    pub fn config(&self) -> &ArmPlantConfig {
+        &self.config
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// URDF joint angles, rad.
+    pub fn q_rad(&self) -> &JointArray {
+        &self.q_rad
+    }
+
+    fn n(&self) -> usize {
+        self.config.model.joint_count()
+    }
+
+    /// URDF accelerations at state `(q, q_dot)` for motor currents `current_a` and external
+    /// motor-side load torques `external_nm`, rad/s^2.
+    pub fn acceleration(
+        &self,
+        q_rad: &JointArray,
+        qd_rad_s: &JointArray,
+        current_a: &JointArray,
+        external_nm: &JointArray,
+    ) -> JointArray {
+        let n = self.n();
+        let model = &self.config.model;
+        let m = model.mass_matrix_kg_m2(q_rad);
+        let bias_c = model.coriolis_torques_nm(q_rad, qd_rad_s);
+        let bias_g = model.gravity_torques_nm(q_rad);
+        let mut a = Matrix::identity();
+        let mut b = Vector::zeros();
+        for i in 0..n {
+            let mo = &self.config.motors[i];
+            let omega_motor = qd_rad_s[i] / mo.ratio;
+            let motor_nm = mo.motor.torque_nm(current_a[i])
+                - mo.motor.damping_nm_s_per_rad * omega_motor
+                - mo.friction
+                    .torque_nm(omega_motor, self.config.friction_smoothing_rad_s)
+                - external_nm[i];
+            b[i] = mo.efficiency / mo.ratio * motor_nm - bias_c[i] - bias_g[i];
+            for j in 0..n {
+                a[(i, j)] = m[i][j];
+            }
+            a[(i, i)] += mo.efficiency * mo.motor.inertia_kg_m2 / (mo.ratio * mo.ratio);
+        }
+        let x = a
+            .cholesky()
+            .map(|c| c.solve(&b))
+            .unwrap_or_else(Vector::zeros);
+        let mut out = [0.0; MAX_ARM_JOINTS];
+        out[..n].copy_from_slice(&x.as_slice()[..n]);
+        out
+    }
+
+    /// Hold `current_a` and `external_nm` for `period_s`, integrate (RK4), return each
+    /// joint's truth at the end.
+    pub fn advance(
+        &mut self,
+        current_a: &JointArray,
+        external_nm: &JointArray,
+        period_s: f64,
+    ) -> [ArmJointTruth; MAX_ARM_JOINTS] {
+        let steps = (period_s / self.config.max_substep_s).ceil().max(1.0) as usize;
+        let h = period_s / steps as f64;
+        let n = self.n();
+        let add = |x: &JointArray, k: &JointArray, s: f64| -> JointArray {
+            let mut y = *x;
+            for i in 0..n {
+                y[i] += s * k[i];
+            }
+            y
+        };
+        for _ in 0..steps {
+            let (q0, v0) = (self.q_rad, self.qd_rad_s);
+            let acc =
+                |q: &JointArray, v: &JointArray| self.acceleration(q, v, current_a, external_nm);
+            let a1 = acc(&q0, &v0);
+            let (q2, v2) = (add(&q0, &v0, h / 2.0), add(&v0, &a1, h / 2.0));
+            let a2 = acc(&q2, &v2);
+            let (q3, v3) = (add(&q0, &v2, h / 2.0), add(&v0, &a2, h / 2.0));
+            let a3 = acc(&q3, &v3);
+            let (q4, v4) = (add(&q0, &v3, h), add(&v0, &a3, h));
+            let a4 = acc(&q4, &v4);
+            for i in 0..n {
+                self.q_rad[i] += h / 6.0 * (v0[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+                self.qd_rad_s[i] += h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
+            }
+            self.t_s += h;
+        }
+        self.truth(current_a, external_nm)
+    }
+
+    /// Each joint's truth at the present state.
+    pub fn truth(
+        &self,
+        current_a: &JointArray,
+        external_nm: &JointArray,
+    ) -> [ArmJointTruth; MAX_ARM_JOINTS] {
+        let accel = self.acceleration(&self.q_rad, &self.qd_rad_s, current_a, external_nm);
+        let g = self.config.model.gravity_torques_nm(&self.q_rad);
+        let mut out = [ArmJointTruth::default(); MAX_ARM_JOINTS];
+        for (i, t) in out.iter_mut().enumerate().take(self.n()) {
+            let mo = &self.config.motors[i];
+            let omega = self.qd_rad_s[i] / mo.ratio;
+            *t = ArmJointTruth {
+                theta_rad: (self.q_rad[i] - mo.zero_offset_rad) / mo.ratio,
+                omega_rad_s: omega,
+                accel_rad_s2: accel[i] / mo.ratio,
+                gravity_nm: mo.ratio / mo.efficiency * g[i],
+                friction_nm: mo
+                    .friction
+                    .torque_nm(omega, self.config.friction_smoothing_rad_s),
+                external_nm: external_nm[i],
+            };
+        }
+        out
+    }
+
+    /// Kinetic plus potential energy of links and rotors, J (the potential relative to
+    /// the base origin): constant when no current, friction or damping acts.
+    pub fn energy_j(&self) -> f64 {
+        let n = self.n();
+        let model = &self.config.model;
+        let m = model.mass_matrix_kg_m2(&self.q_rad);
+        let mut kinetic = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                kinetic += 0.5 * self.qd_rad_s[i] * m[i][j] * self.qd_rad_s[j];
+            }
+            let mo = &self.config.motors[i];
+            let omega = self.qd_rad_s[i] / mo.ratio;
+            kinetic += 0.5 * mo.motor.inertia_kg_m2 * omega * omega;
+        }
+        kinetic + model.potential_energy_j(&self.q_rad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::arm::{rotation_from_rpy, ArmJoint, RigidBodyInertia};
+    use nalgebra::{Matrix3, Vector3};
+
+    fn three_link() -> ArmModel {
+        let body = |m: f64, c: [f64; 3], d: [f64; 3]| RigidBodyInertia {
+            mass_kg: m,
+            com_m: Vector3::from(c),
+            inertia_com_kg_m2: Matrix3::from_diagonal(&Vector3::from(d)),
+        };
+        let joint = |rpy: [f64; 3], xyz: [f64; 3], axis: [f64; 3], b| ArmJoint {
+            placement_rotation: rotation_from_rpy(rpy[0], rpy[1], rpy[2]),
+            placement_translation_m: Vector3::from(xyz),
+            axis: Vector3::from(axis),
+            body: b,
+        };
+        ArmModel::new(
+            &[
+                joint(
+                    [0.0; 3],
+                    [0.0, 0.0, 0.1],
+                    [0.0, 0.0, 1.0],
+                    body(0.9, [0.01, 0.0, 0.03], [1e-3, 1e-3, 1.2e-3]),
+                ),
+                joint(
+                    [0.3, 0.0, 0.0],
+                    [0.0, 0.0, 0.08],
+                    [0.0, 1.0, 0.0],
+                    body(0.6, [0.14, 0.0, 0.0], [1e-4, 4e-3, 4e-3]),
+                ),
+                joint(
+                    [0.0, 0.4, 0.0],
+                    [0.28, 0.0, 0.0],
+                    [0.0, 1.0, 0.0],
+                    body(0.4, [0.15, 0.01, 0.0], [1e-4, 3e-3, 3e-3]),
+                ),
+            ],
+            Vector3::new(0.0, 0.0, -9.80665),
+        )
+        .unwrap()
+    }
+
+    fn plant(friction: FrictionParams, efficiency: f64) -> ArmPlant {
+        let motor = ArmMotor {
+            motor: MotorParams {
+                damping_nm_s_per_rad: 0.0,
+                ..MotorParams::paper_default()
+            },
+            friction,
+            ratio: 1.0 / 20.0,
+            efficiency,
+            zero_offset_rad: 0.2,
+        };
+        ArmPlant::new(
+            ArmPlantConfig {
+                model: three_link(),
+                motors: [motor; MAX_ARM_JOINTS],
+                max_substep_s: 1e-4,
+                friction_smoothing_rad_s: 0.01,
+            },
+            &[4.0, -10.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    /// Released with no current, friction or damping, the arm swings under gravity and
+    /// its energy (links and rotors, kinetic and potential) stays what it was.
+    #[test]
+    fn a_free_swing_conserves_energy() {
+        let mut p = plant(FrictionParams::NONE, 1.0);
+        let zero = [0.0; MAX_ARM_JOINTS];
+        let e0 = p.energy_j();
+        let mut travelled = 0.0_f64;
+        let q0 = *p.q_rad();
+        for _ in 0..2000 {
+            p.advance(&zero, &zero, 1e-3);
+            travelled = travelled.max((p.q_rad()[1] - q0[1]).abs());
+        }
+        let drift = (p.energy_j() - e0).abs();
+        assert!(travelled > 0.5, "the arm fell: {travelled} rad");
+        assert!(drift < 1e-7, "energy {e0} J drifted by {drift} J in 2 s");
+    }
+
+    /// The motors' gravity torque `(r/eta)*g(q)`, commanded as current, holds the arm
+    /// still wherever it is; the truth reports that same torque.
+    #[test]
+    fn commanding_the_arms_gravity_holds_it() {
+        let friction = FrictionParams {
+            coulomb_nm: 1e-3,
+            static_nm: 1.5e-3,
+            stribeck_velocity_rad_s: 0.5,
+            viscous_nm_s_per_rad: 1e-6,
+        };
+        let mut p = plant(friction, 0.9);
+        let zero = [0.0; MAX_ARM_JOINTS];
+        let truth = p.truth(&zero, &zero);
+        let kt = MotorParams::paper_default().torque_constant_nm_per_a;
+        let mut current = [0.0; MAX_ARM_JOINTS];
+        for i in 0..3 {
+            current[i] = truth[i].gravity_nm / kt;
+        }
+        let q0 = *p.q_rad();
+        for _ in 0..500 {
+            p.advance(&current, &zero, 1e-3);
+        }
+        for i in 0..3 {
+            assert!((p.q_rad()[i] - q0[i]).abs() < 1e-12, "joint {i} moved");
+        }
+        // Without it the arm falls.
+        let mut fall = plant(friction, 0.9);
+        for _ in 0..500 {
+            fall.advance(&zero, &zero, 1e-3);
+        }
+        assert!((fall.q_rad()[1] - q0[1]).abs() > 0.1);
+    }
+}

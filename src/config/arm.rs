@@ -1,0 +1,239 @@
+//! `[[arm]]`: a serial arm described by a URDF, whose revolute joints are axes.
+//!
+//! The section is checked with the rest of the file (names, axes, offsets, gravity); the
+//! URDF itself is read when the configuration is loaded from a file ([`apply_arms`],
+//! relative to the file's directory, as calibration files are), and every joint of its
+//! chain must then be mapped to exactly one axis.
+//!
+//! Joint `i`'s URDF angle is `q = r*theta + zero-offset-rad` (`r` the axis's gear ratio,
+//! `theta` the motor angle), and a URDF joint torque `tau` is `(r/eta)*tau` at the motor,
+//! as for the single-joint model (eq. 12).
+
+use super::axis::AxisSettings;
+use super::check::{finite, join, name, num, required, Result};
+use super::raw::RawArm;
+use super::{Config, ConfigError};
+use crate::urdf::{arm_from_urdf, UrdfArm};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+
+/// Gravity in the URDF base frame unless `gravity-m-s2` says otherwise, m/s^2.
+pub const DEFAULT_ARM_GRAVITY_M_S2: [f64; 3] = [0.0, 0.0, -crate::units::STANDARD_GRAVITY_M_S2];
+
+/// One URDF joint and its axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmJointSettings {
+    pub urdf_joint: String,
+    /// Index in `Config::axes`.
+    pub axis: usize,
+    /// URDF angle at motor angle 0, rad (link side).
+    pub zero_offset_rad: f64,
+}
+
+/// One `[[arm]]`, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmSettings {
+    pub name: String,
+    /// As written (relative to the configuration file's directory unless absolute).
+    pub urdf: PathBuf,
+    pub gravity_base_m_s2: [f64; 3],
+    /// In the file's order until the URDF is loaded, then in the chain's order.
+    pub joints: Vec<ArmJointSettings>,
+    /// The URDF's arm, once loaded.
+    pub loaded: Option<LoadedArm>,
+}
+
+/// The URDF behind an arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedArm {
+    pub path: PathBuf,
+    pub urdf: UrdfArm,
+}
+
+/// Validate arm `index`; `taken[i]` is the arm that already uses axis i.
+pub fn arm(
+    index: usize,
+    raw: &RawArm,
+    axes: &[AxisSettings],
+    taken: &mut [Option<usize>],
+) -> Result<ArmSettings> {
+    let prefix = format!("arm[{index}]");
+    let k = |key: &str| join(&prefix, key);
+    let arm_name = name(
+        &k("name"),
+        required(&k("name"), raw.name.as_deref(), "a unique arm name")?,
+        "give a unique, non-empty name",
+    )?;
+    let urdf = required(
+        &k("urdf"),
+        raw.urdf.clone(),
+        "the arm's URDF file (relative to this file)",
+    )?;
+    let gravity_base_m_s2 = match &raw.gravity_m_s2 {
+        None => DEFAULT_ARM_GRAVITY_M_S2,
+        Some(g) => {
+            let [x, y, z] = g.as_slice() else {
+                return Err(ConfigError::new(
+                    k("gravity-m-s2"),
+                    format!("{} values given; give gravity in the URDF's base frame as [x, y, z] m/s^2, e.g. [0.0, 0.0, -9.80665] for a base with z up", g.len()),
+                ));
+            };
+            for v in [x, y, z] {
+                finite(&k("gravity-m-s2"), *v, "m/s^2", "give finite components")?;
+            }
+            [*x, *y, *z]
+        }
+    };
+    let raw_joints = required(
+        &k("joints"),
+        raw.joints.as_ref(),
+        "[{ urdf-joint = \"...\", axis = \"...\" }, ...], one entry per revolute joint of the URDF",
+    )?;
+    if raw_joints.is_empty() {
+        return Err(ConfigError::new(
+            k("joints"),
+            "is empty; map every revolute joint of the URDF to an axis",
+        ));
+    }
+    let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
+    let mut joints: Vec<ArmJointSettings> = Vec::with_capacity(raw_joints.len());
+    for (j, raw_joint) in raw_joints.iter().enumerate() {
+        let jk = |key: &str| format!("{prefix}.joints[{j}].{key}");
+        let urdf_joint = name(
+            &jk("urdf-joint"),
+            required(
+                &jk("urdf-joint"),
+                raw_joint.urdf_joint.as_deref(),
+                "the URDF joint's name",
+            )?,
+            "give the joint's name as the URDF spells it",
+        )?;
+        if let Some(other) = joints.iter().position(|o| o.urdf_joint == urdf_joint) {
+            return Err(ConfigError::new(
+                jk("urdf-joint"),
+                format!("{urdf_joint:?} is also joints[{other}]; map each URDF joint once"),
+            ));
+        }
+        let axis_name = required(
+            &jk("axis"),
+            raw_joint.axis.as_deref(),
+            "the driving axis's name",
+        )?;
+        let axis = known.iter().position(|a| *a == axis_name).ok_or_else(|| {
+            ConfigError::new(
+                jk("axis"),
+                format!("{axis_name:?} is not an axis; allowed: one of {known:?}"),
+            )
+        })?;
+        if let Some(other) = taken[axis] {
+            return Err(ConfigError::new(
+                jk("axis"),
+                format!("axis {axis_name:?} already drives a joint of arm[{other}]; an axis drives one joint of one arm"),
+            ));
+        }
+        taken[axis] = Some(index);
+        let zero_offset_rad = match raw_joint.zero_offset_rad {
+            None => 0.0,
+            Some(v) => finite(
+                &jk("zero-offset-rad"),
+                v,
+                "rad",
+                "give the URDF angle at motor angle 0",
+            )?,
+        };
+        joints.push(ArmJointSettings {
+            urdf_joint,
+            axis,
+            zero_offset_rad,
+        });
+    }
+    Ok(ArmSettings {
+        name: arm_name,
+        urdf,
+        gravity_base_m_s2,
+        joints,
+        loaded: None,
+    })
+}
+
+/// Read every arm's URDF (relative paths against `base_dir`), check that the mapping
+/// covers its chain exactly, and put the joints in chain order. Joint ranges that the
+/// axis allows beyond the URDF's limits are warnings.
+pub fn apply_arms(cfg: &mut Config, base_dir: &Path) -> Result<()> {
+    for i in 0..cfg.arms.len() {
+        let key = format!("arm[{i}].urdf");
+        let arm = &cfg.arms[i];
+        let path = if arm.urdf.is_absolute() {
+            arm.urdf.clone()
+        } else {
+            base_dir.join(&arm.urdf)
+        };
+        let text = super::read_small_file(&path).map_err(|e| {
+            ConfigError::new(
+                key.clone(),
+                format!(
+                    "cannot read {}: {e}; give the arm's URDF file (relative to this file)",
+                    path.display()
+                ),
+            )
+        })?;
+        let [x, y, z] = arm.gravity_base_m_s2;
+        let urdf = arm_from_urdf(&text, Vector3::new(x, y, z)).map_err(|e| {
+            ConfigError::new(
+                key.clone(),
+                format!("{} is not an arm this daemon can use: {e}", path.display()),
+            )
+        })?;
+        let mut ordered = Vec::with_capacity(urdf.joint_names.len());
+        for chain_joint in &urdf.joint_names {
+            let Some(j) = arm.joints.iter().position(|j| &j.urdf_joint == chain_joint) else {
+                return Err(ConfigError::new(
+                    format!("arm[{i}].joints"),
+                    format!(
+                        "URDF joint {chain_joint:?} has no axis; add {{ urdf-joint = {chain_joint:?}, axis = \"...\" }} (the chain's joints: {:?})",
+                        urdf.joint_names
+                    ),
+                ));
+            };
+            ordered.push(arm.joints[j].clone());
+        }
+        if let Some((j, extra)) = arm
+            .joints
+            .iter()
+            .enumerate()
+            .find(|(_, j)| !urdf.joint_names.contains(&j.urdf_joint))
+        {
+            return Err(ConfigError::new(
+                format!("arm[{i}].joints[{j}].urdf-joint"),
+                format!(
+                    "{:?} is not a revolute joint of {}'s chain; allowed: one of {:?}",
+                    extra.urdf_joint,
+                    path.display(),
+                    urdf.joint_names
+                ),
+            ));
+        }
+        for (joint, limit) in ordered.iter().zip(&urdf.limits) {
+            let axis = &cfg.axes[joint.axis];
+            let r = axis.gearbox.ratio;
+            let lo = r * axis.limits.position_min_rad + joint.zero_offset_rad;
+            let hi = r * axis.limits.position_max_rad + joint.zero_offset_rad;
+            if lo < limit.lower_rad - 1e-9 || hi > limit.upper_rad + 1e-9 {
+                cfg.warnings.push(format!(
+                    "arm[{i}] {:?}: axis {:?} allows URDF joint {:?} the range [{}, {}] rad, beyond the URDF's limits [{}, {}] rad",
+                    cfg.arms[i].name,
+                    axis.name,
+                    joint.urdf_joint,
+                    num(lo),
+                    num(hi),
+                    num(limit.lower_rad),
+                    num(limit.upper_rad)
+                ));
+            }
+        }
+        let arm = &mut cfg.arms[i];
+        arm.joints = ordered;
+        arm.loaded = Some(LoadedArm { path, urdf });
+    }
+    Ok(())
+}
