@@ -211,14 +211,12 @@ impl ArmPlant {
         let n = self.n();
         let model = &self.config.model;
         let m = model.mass_matrix_kg_m2(&self.q_rad);
+        let qd = &self.qd_rad_s[..n];
         let mut kinetic = 0.0;
-        for i in 0..n {
-            for j in 0..n {
-                kinetic += 0.5 * self.qd_rad_s[i] * m[i][j] * self.qd_rad_s[j];
-            }
-            let mo = &self.config.motors[i];
-            let omega = self.qd_rad_s[i] / mo.ratio;
-            kinetic += 0.5 * mo.motor.inertia_kg_m2 * omega * omega;
+        for ((row, qd_i), mo) in m.iter().zip(qd).zip(&self.config.motors) {
+            let m_qd: f64 = row.iter().zip(qd).map(|(m_ij, qd_j)| m_ij * qd_j).sum();
+            let omega = qd_i / mo.ratio;
+            kinetic += 0.5 * qd_i * m_qd + 0.5 * mo.motor.inertia_kg_m2 * omega * omega;
         }
         kinetic + model.potential_energy_j(&self.q_rad)
     }
@@ -322,16 +320,13 @@ mod tests {
         let zero = [0.0; MAX_ARM_JOINTS];
         let truth = p.truth(&zero, &zero);
         let kt = MotorParams::paper_default().torque_constant_nm_per_a;
-        let mut current = [0.0; MAX_ARM_JOINTS];
-        for i in 0..3 {
-            current[i] = truth[i].gravity_nm / kt;
-        }
+        let current: JointArray = std::array::from_fn(|i| truth[i].gravity_nm / kt);
         let q0 = *p.q_rad();
         for _ in 0..500 {
             p.advance(&current, &zero, 1e-3);
         }
-        for i in 0..3 {
-            assert!((p.q_rad()[i] - q0[i]).abs() < 1e-12, "joint {i} moved");
+        for (i, (q, q_start)) in p.q_rad().iter().zip(&q0).enumerate() {
+            assert!((q - q_start).abs() < 1e-12, "joint {i} moved");
         }
         // Without it the arm falls.
         let mut fall = plant(friction, 0.9);

@@ -1,0 +1,199 @@
+//! A whole arm in the per-axis loop: the shipped 3-DOF master URDF simulated with its
+//! coupled dynamics (`ArmPlant`, geared DC motors at every joint) and run by the daemon's
+//! `Controller` with the arm's g(q) (`ArmCoupling`), in lockstep at 1 kHz.
+//!
+//! - Gravity hold with g(q) stops the arm anywhere; hold without a gravity model lets
+//!   it fall.
+//! - The RTOB with g(q) reads the true external torque on each joint (at rest and while a
+//!   push moves the arm), where the arm's gravity at the motors is many times the bound.
+
+use nalgebra::Vector3;
+use rtobd::control::{ArmCoupling, ArmJointAxis};
+use rtobd::rt::{AxisOutput, AxisSpec, Controller, Mode, StopSpec};
+use rtobd::filter::Discretization;
+use rtobd::model::arm::{JointArray, MAX_ARM_JOINTS};
+use rtobd::model::{FrictionParams, MotorParams, NominalParams};
+use rtobd::observer::{ObserverConfig, RtobModel};
+use rtobd::sim::{ArmMotor, ArmPlant, ArmPlantConfig};
+use rtobd::urdf::arm_from_urdf;
+
+const PERIOD_S: f64 = 1e-3;
+const RATIO: f64 = 1.0 / 80.0;
+const EFFICIENCY: f64 = 0.9;
+const SMOOTHING_RAD_S: f64 = 0.05;
+
+fn friction() -> FrictionParams {
+    FrictionParams {
+        coulomb_nm: 0.004,
+        static_nm: 0.006,
+        stribeck_velocity_rad_s: 0.5,
+        viscous_nm_s_per_rad: 2.0e-5,
+    }
+}
+
+struct Rig {
+    plant: ArmPlant,
+    ctl: Controller,
+    n: usize,
+}
+
+/// `with_arm`: the controller knows the arm's g(q); otherwise its axes have no gravity model.
+fn rig(with_arm: bool, posture_rad: [f64; 3]) -> Rig {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/urdf/master-3dof.urdf"),
+    )
+    .unwrap();
+    let arm = arm_from_urdf(&text, Vector3::new(0.0, 0.0, -9.80665)).unwrap();
+    let n = arm.model.joint_count();
+    let motor = MotorParams::paper_default();
+    let joint_motor = ArmMotor {
+        motor,
+        friction: friction(),
+        ratio: RATIO,
+        efficiency: EFFICIENCY,
+        zero_offset_rad: 0.0,
+    };
+    let theta0: JointArray =
+        std::array::from_fn(|i| if i < n { posture_rad[i] / RATIO } else { 0.0 });
+    let plant = ArmPlant::new(
+        ArmPlantConfig {
+            model: arm.model,
+            motors: [joint_motor; MAX_ARM_JOINTS],
+            max_substep_s: 1e-4,
+            friction_smoothing_rad_s: SMOOTHING_RAD_S,
+        },
+        &theta0,
+    );
+    let mass = arm.model.mass_matrix_kg_m2(plant.q_rad());
+    let observer = ObserverConfig {
+        period_s: PERIOD_S,
+        velocity_cutoff_rad_s: 2.0 * std::f64::consts::PI * 200.0,
+        dob_cutoff_rad_s: 2.0 * std::f64::consts::PI * 30.0,
+        rtob_cutoff_rad_s: 2.0 * std::f64::consts::PI * 30.0,
+        discretization: Discretization::ZeroOrderHold,
+    };
+    let specs: Vec<AxisSpec> = (0..n)
+        .map(|i| {
+            let rtob = RtobModel {
+                torque_constant_nm_per_a: motor.torque_constant_nm_per_a,
+                // The rotor plus the arm inertia this joint sees at the start posture.
+                inertia_kg_m2: motor.inertia_kg_m2 + RATIO * RATIO / EFFICIENCY * mass[i][i],
+                friction: Some(friction()),
+                friction_sign_smoothing_rad_s: SMOOTHING_RAD_S,
+                gravity: None,
+            };
+            let mut spec =
+                AxisSpec::without_hold(observer, NominalParams::paper_default(), rtob, 5.0);
+            spec.hold_damping_nm_s_per_rad = 1e-3;
+            spec
+        })
+        .collect();
+    let stop = StopSpec {
+        damping_nm_s_per_rad: 1e-3,
+        stop_cycles: 100,
+    };
+    let mut ctl = Controller::new(&specs, &[], stop, 1);
+    if with_arm {
+        let joints: Vec<ArmJointAxis> = (0..n)
+            .map(|axis| ArmJointAxis {
+                axis,
+                ratio: RATIO,
+                efficiency: EFFICIENCY,
+                zero_offset_rad: 0.0,
+            })
+            .collect();
+        ctl = ctl.with_arms(&[ArmCoupling::new(arm.model, &joints).unwrap()]);
+    }
+    ctl.set_mode(Mode::Hold);
+    Rig { plant, ctl, n }
+}
+
+/// Runs `cycles` periods with `external_nm` (motor side) on the joints; calls `each` with
+/// the cycle, the outputs and the plant's truth.
+fn run(
+    rig: &mut Rig,
+    cycles: usize,
+    external_nm: impl Fn(usize) -> JointArray,
+    mut each: impl FnMut(usize, &[AxisOutput], &[rtobd::sim::ArmJointTruth]),
+) {
+    let n = rig.n;
+    let mut out = vec![AxisOutput::default(); n];
+    let mut current = [0.0; MAX_ARM_JOINTS];
+    for k in 0..cycles {
+        let ext = external_nm(k);
+        let truth = rig.plant.advance(&current, &ext, PERIOD_S);
+        let theta: Vec<Option<f64>> = truth[..n].iter().map(|t| Some(t.theta_rad)).collect();
+        rig.ctl.step(&theta, &mut out);
+        for (c, o) in current.iter_mut().zip(&out) {
+            *c = o.current_a;
+        }
+        each(k, &out, &truth[..n]);
+    }
+}
+
+#[test]
+fn gravity_hold_with_the_arm_model_stops_the_arm_anywhere() {
+    for posture in [[0.3, 0.5, 1.2], [-0.8, -0.6, 0.4], [1.0, 1.0, 1.8]] {
+        let mut held = rig(true, posture);
+        let q0 = *held.plant.q_rad();
+        run(&mut held, 3000, |_| [0.0; MAX_ARM_JOINTS], |_, _, _| {});
+        let drift: f64 = (0..3)
+            .map(|i| (held.plant.q_rad()[i] - q0[i]).abs())
+            .fold(0.0, f64::max);
+        let mut unheld = rig(false, posture);
+        run(&mut unheld, 3000, |_| [0.0; MAX_ARM_JOINTS], |_, _, _| {});
+        let fall: f64 = (0..3)
+            .map(|i| (unheld.plant.q_rad()[i] - q0[i]).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "posture {posture:?}: drift in 3 s with g(q) {drift:.2e} rad, without {fall:.2e} rad"
+        );
+        assert!(drift < 1e-3, "held arm drifted {drift} rad at {posture:?}");
+        assert!(
+            fall > 100.0 * drift.max(1e-4),
+            "without g(q) it should fall: {fall} rad"
+        );
+    }
+}
+
+#[test]
+fn the_rtob_with_the_arm_model_reads_the_true_external_torque() {
+    // From 1 s on, a hand pushes joint 1 (the shoulder) with 4 mN*m at the motor.
+    let push = |k: usize| {
+        let mut e = [0.0; MAX_ARM_JOINTS];
+        if k >= 1000 {
+            e[1] = 0.004;
+        }
+        e
+    };
+    let posture = [0.4, 0.3, 1.0];
+    let mut with = rig(true, posture);
+    let mut worst_with = [0.0_f64; 3];
+    let mut gravity_at_rest = [0.0_f64; 3];
+    run(&mut with, 1500, push, |k, out, truth| {
+        if (500..1000).contains(&k) || k >= 1300 {
+            for i in 0..3 {
+                let err = (out[i].estimate.rtob_nm - truth[i].external_nm).abs();
+                worst_with[i] = worst_with[i].max(err);
+            }
+        }
+        if k == 999 {
+            for i in 0..3 {
+                gravity_at_rest[i] = truth[i].gravity_nm;
+            }
+        }
+    });
+    eprintln!("RTOB error with g(q): {worst_with:?} N*m per joint; gravity at the motors {gravity_at_rest:?} N*m");
+    // Were g(q) not subtracted, the RTOB would read the gravity torque: far above the bound.
+    assert!(
+        gravity_at_rest[1].abs() > 10.0 * (0.1 * 0.004 + 2e-4),
+        "{gravity_at_rest:?}"
+    );
+    for i in 0..3 {
+        assert!(
+            worst_with[i] < 0.1 * 0.004 + 2e-4,
+            "joint {i}: RTOB off the true external torque by {} N*m",
+            worst_with[i]
+        );
+    }
+}
