@@ -9,11 +9,11 @@
 
 use nalgebra::Vector3;
 use rtobd::control::{ArmCoupling, ArmJointAxis};
-use rtobd::rt::{AxisOutput, AxisSpec, Controller, Mode, StopSpec};
 use rtobd::filter::Discretization;
 use rtobd::model::arm::{JointArray, MAX_ARM_JOINTS};
 use rtobd::model::{FrictionParams, MotorParams, NominalParams};
 use rtobd::observer::{ObserverConfig, RtobModel};
+use rtobd::rt::{AxisOutput, AxisSpec, Controller, Mode, StopSpec};
 use rtobd::sim::{ArmMotor, ArmPlant, ArmPlantConfig};
 use rtobd::urdf::arm_from_urdf;
 
@@ -171,15 +171,12 @@ fn the_rtob_with_the_arm_model_reads_the_true_external_torque() {
     let mut worst_with = [0.0_f64; 3];
     let mut gravity_at_rest = [0.0_f64; 3];
     run(&mut with, 1500, push, |k, out, truth| {
-        if (500..1000).contains(&k) || k >= 1300 {
-            for i in 0..3 {
-                let err = (out[i].estimate.rtob_nm - truth[i].external_nm).abs();
-                worst_with[i] = worst_with[i].max(err);
+        for (i, (o, t)) in out.iter().zip(truth).enumerate() {
+            if (500..1000).contains(&k) || k >= 1300 {
+                worst_with[i] = worst_with[i].max((o.estimate.rtob_nm - t.external_nm).abs());
             }
-        }
-        if k == 999 {
-            for i in 0..3 {
-                gravity_at_rest[i] = truth[i].gravity_nm;
+            if k == 999 {
+                gravity_at_rest[i] = t.gravity_nm;
             }
         }
     });
@@ -189,11 +186,10 @@ fn the_rtob_with_the_arm_model_reads_the_true_external_torque() {
         gravity_at_rest[1].abs() > 10.0 * (0.1 * 0.004 + 2e-4),
         "{gravity_at_rest:?}"
     );
-    for i in 0..3 {
+    for (i, worst) in worst_with.iter().enumerate() {
         assert!(
-            worst_with[i] < 0.1 * 0.004 + 2e-4,
-            "joint {i}: RTOB off the true external torque by {} N*m",
-            worst_with[i]
+            *worst < 0.1 * 0.004 + 2e-4,
+            "joint {i}: RTOB off the true external torque by {worst} N*m"
         );
     }
 }

@@ -231,6 +231,32 @@ pub fn apply_arms(cfg: &mut Config, base_dir: &Path) -> Result<()> {
                 ));
             }
         }
+        for joint in &ordered {
+            let axis_index = joint.axis;
+            let axis = &mut cfg.axes[axis_index];
+            if axis.identified.gravity.is_none() {
+                continue;
+            }
+            let from_file = axis
+                .identified
+                .calibration
+                .as_ref()
+                .is_some_and(|c| c.parts.contains(&"gravity"));
+            if !from_file {
+                return Err(ConfigError::new(
+                    format!("axis[{axis_index}].identified.gravity"),
+                    format!(
+                        "axis {:?} drives URDF joint {:?} of arm {:?}, whose gravity is the arm's g(q); remove this per-joint model",
+                        axis.name, joint.urdf_joint, cfg.arms[i].name
+                    ),
+                ));
+            }
+            axis.identified.gravity = None;
+            cfg.warnings.push(format!(
+                "axis {:?}: the calibration file's per-joint gravity is not used; the arm {:?}'s g(q) is",
+                axis.name, cfg.arms[i].name
+            ));
+        }
         let arm = &mut cfg.arms[i];
         arm.joints = ordered;
         arm.loaded = Some(LoadedArm { path, urdf });

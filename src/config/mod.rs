@@ -34,6 +34,8 @@ mod sim;
 #[cfg(test)]
 mod schema_probe;
 #[cfg(test)]
+mod tests_arm;
+#[cfg(test)]
 mod tests_axis;
 #[cfg(test)]
 mod tests_sections;

@@ -1,4 +1,4 @@
-//! The two shipped files: they load, `sim.toml` is exactly the paper scenario that
+//! The shipped files (the arm files: tests_arm.rs): they load, `sim.toml` is exactly the paper scenario that
 //! `rtobd sim` runs, and `rtobd.toml` shows every key the schema accepts.
 
 use super::check::{join, num};
@@ -19,7 +19,7 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 18] = [
+const ALTERNATIVES: [&str; 24] = [
     "ipc.event-service",
     "bus.data-bitrate",
     "axis.mit-reply-id",
@@ -38,6 +38,12 @@ const ALTERNATIVES: [&str; 18] = [
     "pair.gains.slave.kp-per-s2",
     "pair.gains.slave.kd-per-s",
     "pair.gains.slave.kf",
+    "arm.name",
+    "arm.urdf",
+    "arm.gravity-m-s2",
+    "arm.joints.urdf-joint",
+    "arm.joints.axis",
+    "arm.joints.zero-offset-rad",
 ];
 
 /// Dotted paths (no indices) of every non-table value in a document.

@@ -3,6 +3,7 @@
 
 use crate::bus::CanBus;
 use crate::config::{BusKind, Config, StartMode, StopMode};
+use crate::control::{ArmCoupling, ArmJointAxis};
 use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::NodeId;
 use crate::drive::{AnyDrive, ProtocolKind};
@@ -34,6 +35,8 @@ pub struct CycleParts {
     /// Start-up plans of the CiA 402 axes.
     pub cia402_startup: Vec<CstStartupConfig>,
     pub start_mode: Mode,
+    /// Arms whose g(q) replaces their axes' gravity models.
+    pub arms: Vec<ArmCoupling>,
 }
 
 impl CycleParts {
@@ -46,7 +49,8 @@ impl CycleParts {
         commands: Receiver<CommandRequest>,
         events: Sender<Event>,
     ) -> Cycle<B, T> {
-        let controller = Controller::new(&self.axes, &self.pairs, self.stop, self.blend_cycles);
+        let controller = Controller::new(&self.axes, &self.pairs, self.stop, self.blend_cycles)
+            .with_arms(&self.arms);
         Cycle::new(
             bus,
             telemetry,
@@ -123,6 +127,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
         StopMode::Damping => cfg.safety.stop_damping_nm_s_per_rad.unwrap_or(1e-3),
     };
     let status_every = (loop_hz / cfg.ipc.status_rate_hz).round().max(1.0) as u64;
+    let arms = arm_couplings(cfg)?;
     Ok(CycleParts {
         axes,
         pairs,
@@ -148,7 +153,41 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             StartMode::Hold => Mode::Hold,
             StartMode::Bilateral => Mode::Bilateral,
         },
+        arms,
     })
+}
+
+/// Each `[[arm]]` as the controller uses it (its URDF must have been read: configurations
+/// loaded from a file).
+pub fn arm_couplings(cfg: &Config) -> Result<Vec<ArmCoupling>, SetupError> {
+    cfg.arms
+        .iter()
+        .map(|arm| {
+            let loaded = arm.loaded.as_ref().ok_or_else(|| {
+                SetupError(format!(
+                    "arm `{}`: its URDF {} was not read (load the configuration from its file)",
+                    arm.name,
+                    arm.urdf.display()
+                ))
+            })?;
+            let joints: Vec<ArmJointAxis> = arm
+                .joints
+                .iter()
+                .map(|j| {
+                    let axis = &cfg.axes[j.axis];
+                    ArmJointAxis {
+                        axis: j.axis,
+                        ratio: axis.gearbox.ratio,
+                        efficiency: axis.gearbox.efficiency,
+                        zero_offset_rad: j.zero_offset_rad,
+                    }
+                })
+                .collect();
+            ArmCoupling::new(loaded.urdf.model, &joints).ok_or_else(|| {
+                SetupError(format!("arm `{}`: joints and URDF chain differ", arm.name))
+            })
+        })
+        .collect()
 }
 
 /// The simulated drives of a `bus.kind = "sim"` configuration, one per axis.

@@ -1,0 +1,162 @@
+//! `[[arm]]`: the shipped arm configurations load with their URDFs, and every mistake in
+//! the section or in the mapping to the URDF's chain is refused naming the key.
+
+use super::{Config, ConfigError};
+use crate::daemon::setup::cycle_parts;
+use std::path::{Path, PathBuf};
+
+fn shipped(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config")
+        .join(name)
+}
+
+/// The shipped master file with `edits`, written into a directory of its own (with the
+/// URDF beside it), loaded.
+fn load_edited(test: &str, edits: &[(&str, &str)]) -> Result<Config, ConfigError> {
+    let dir = std::env::temp_dir().join(format!("rtobd-arm-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("urdf")).unwrap();
+    std::fs::copy(
+        shipped("urdf/master-3dof.urdf"),
+        dir.join("urdf/master-3dof.urdf"),
+    )
+    .unwrap();
+    let text = edits.iter().fold(
+        std::fs::read_to_string(shipped("master-3dof.toml")).unwrap(),
+        |t, (from, to)| super::tests_support::edit(&t, from, to),
+    );
+    let file = dir.join("arm.toml");
+    std::fs::write(&file, text).unwrap();
+    let result = Config::load(&file);
+    std::fs::remove_dir_all(&dir).unwrap();
+    result
+}
+
+fn error(test: &str, edits: &[(&str, &str)]) -> ConfigError {
+    load_edited(test, edits).expect_err("expected an error")
+}
+
+#[test]
+fn shipped_arm_files_load_with_their_chains() {
+    for (file, arm, joints, mass_kg) in [
+        ("master-3dof.toml", "master", 3, 2.0),
+        ("slave-7dof.toml", "slave", 7, 7.5),
+    ] {
+        let c = Config::load(shipped(file)).unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.warnings.is_empty(), "{file}: {:?}", c.warnings);
+        let a = &c.arms[0];
+        assert_eq!((a.name.as_str(), a.joints.len()), (arm, joints));
+        let loaded = a.loaded.as_ref().unwrap();
+        assert!((loaded.urdf.model.moving_mass_kg() - mass_kg).abs() < 1e-12);
+        // Chain order, each joint on the axis named after it.
+        for (j, name) in a.joints.iter().zip(&loaded.urdf.joint_names) {
+            assert_eq!(&j.urdf_joint, name);
+            assert!(c.axes[j.axis].name.ends_with(name.as_str()));
+            assert!(c.axes[j.axis].identified.gravity.is_none());
+        }
+        let parts = cycle_parts(&c).unwrap();
+        assert_eq!(parts.arms.len(), 1);
+        assert_eq!(parts.arms[0].joint_axes().len(), joints);
+        let report = super::report(&c);
+        assert!(report.contains(&format!("arm[0] {arm:?}")), "{report}");
+    }
+}
+
+#[test]
+fn mapping_mistakes_name_the_key() {
+    let e = error(
+        "unmapped",
+        &[(
+            "    { urdf-joint = \"elbow\", axis = \"m-elbow\", zero-offset-rad = 0.0 },\n",
+            "",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].joints");
+    assert!(
+        e.message.contains("URDF joint \"elbow\" has no axis"),
+        "{e}"
+    );
+
+    let e = error(
+        "extra",
+        &[("urdf-joint = \"elbow\"", "urdf-joint = \"wrist\"")],
+    );
+    assert_eq!(e.path, "arm[0].joints");
+    assert!(e.message.contains("\"elbow\" has no axis"), "{e}");
+
+    let e = error(
+        "unknown-axis",
+        &[("axis = \"m-elbow\"", "axis = \"elbow\"")],
+    );
+    assert_eq!(e.path, "arm[0].joints[2].axis");
+    assert!(e.message.contains("\"elbow\" is not an axis"), "{e}");
+
+    let e = error("twice", &[("axis = \"m-elbow\"", "axis = \"m-yaw\"")]);
+    assert_eq!(e.path, "arm[0].joints[2].axis");
+    assert!(
+        e.message.contains("already drives a joint of arm[0]"),
+        "{e}"
+    );
+
+    let e = error(
+        "same-joint",
+        &[("urdf-joint = \"elbow\"", "urdf-joint = \"yaw\"")],
+    );
+    assert_eq!(e.path, "arm[0].joints[2].urdf-joint");
+
+    let e = error(
+        "gravity",
+        &[(
+            "gravity-m-s2 = [0.0, 0.0, -9.80665]",
+            "gravity-m-s2 = [0.0, -9.8]",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].gravity-m-s2");
+
+    let e = error(
+        "no-file",
+        &[(
+            "urdf = \"urdf/master-3dof.urdf\"",
+            "urdf = \"urdf/none.urdf\"",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].urdf");
+    assert!(e.message.contains("cannot read"), "{e}");
+
+    let e = error(
+        "not-urdf",
+        &[("urdf = \"urdf/master-3dof.urdf\"", "urdf = \"arm.toml\"")],
+    );
+    assert_eq!(e.path, "arm[0].urdf");
+    assert!(
+        e.message
+            .contains("is not an arm this daemon can use: not a URDF"),
+        "{e}"
+    );
+
+    // A per-joint gravity model on an arm axis contradicts the arm's g(q).
+    let e = error(
+        "per-joint-gravity",
+        &[(
+            "torque-constant-nm-per-a = 0.24\nfriction = { coulomb-nm = 0.008, static-nm = 0.011, stribeck-velocity-rad-s = 0.5, viscous-nm-s-per-rad = 2.0e-5 }\n\n[axis.observer]\nvelocity-cutoff-hz = 60.0\ndob-cutoff-hz = 30.0\nrtob-cutoff-hz = 30.0\nhold-damping-nm-s-per-rad = 0.001\n\n[[axis]]\nname = \"m-shoulder\"",
+            "torque-constant-nm-per-a = 0.24\nfriction = { coulomb-nm = 0.008, static-nm = 0.011, stribeck-velocity-rad-s = 0.5, viscous-nm-s-per-rad = 2.0e-5 }\ngravity = { amplitude-motor-nm = 0.02, offset-rad = 0.0 }\n\n[axis.observer]\nvelocity-cutoff-hz = 60.0\ndob-cutoff-hz = 30.0\nrtob-cutoff-hz = 30.0\nhold-damping-nm-s-per-rad = 0.001\n\n[[axis]]\nname = \"m-shoulder\"",
+        )],
+    );
+    assert_eq!(e.path, "axis[0].identified.gravity");
+    assert!(e.message.contains("whose gravity is the arm's g(q)"), "{e}");
+}
+
+#[test]
+fn axis_ranges_beyond_the_urdf_limits_are_warned() {
+    let c = load_edited(
+        "range",
+        &[("position-min-rad = -112.0", "position-min-rad = -200.0")],
+    )
+    .unwrap();
+    assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
+    assert!(
+        c.warnings[0].contains("beyond the URDF's limits [-1.4, 1.4] rad"),
+        "{}",
+        c.warnings[0]
+    );
+}
