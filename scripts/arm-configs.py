@@ -43,6 +43,11 @@ velocity-cutoff-hz = {vel_hz}
 dob-cutoff-hz = {obs_hz}
 rtob-cutoff-hz = {obs_hz}
 hold-damping-nm-s-per-rad = {kd}
+
+# The simulated joint (bus.kind = "sim", vcan-sim): friction as identified; its link is
+# the arm's (the URDF), so no link-* keys.
+[axis.sim]
+friction = {{ coulomb-nm = 0.008, static-nm = 0.011, stribeck-velocity-rad-s = 0.5, viscous-nm-s-per-rad = 2.0e-5 }}
 '''
 def gen(out, header, daemon, urdf, arm_name, prefix, ratios, eff, proto, kd, vel_hz, obs_hz, vmax):
     model = pin.buildModelFromUrdf(ROOT+"config/"+urdf)
@@ -70,7 +75,7 @@ joints = [
     s += ']\n'
     open(ROOT+"config/"+out, "w").write(s)
 gen("master-3dof.toml",
- "# rtobd: a 3-DOF surgical master arm (config/urdf/master-3dof.urdf) on one CAN bus.\n#\n# Each joint is the paper's motor behind an 80:1 gearbox on a CiA 402 drive. The arm's g(q)\n# from the URDF replaces the per-joint gravity model in the RTOB and in gravity hold, so the\n# arm stops anywhere in \"hold\". `rtobd check-config` prints the arm's gravity and inertia\n# per joint. Three CiA 402 axes need more than a 1 Mbit/s bus at 1 kHz with the\n# standard PDO mapping: this arm runs at 500 Hz. With bus.kind = \"sim\" each joint is\n# simulated alone, not yet as the coupled arm (tests/arm_hold.rs runs the coupled arm).\n",
+ "# rtobd: a 3-DOF surgical master arm (config/urdf/master-3dof.urdf) on one CAN bus.\n#\n# Each joint is the paper's motor behind an 80:1 gearbox on a CiA 402 drive. The arm's g(q)\n# from the URDF replaces the per-joint gravity model in the RTOB and in gravity hold, so the\n# arm stops anywhere in \"hold\". `rtobd check-config` prints the arm's gravity and inertia\n# per joint. Three CiA 402 axes need more than a 1 Mbit/s bus at 1 kHz with the\n# standard PDO mapping: this arm runs at 500 Hz. With bus.kind = \"sim\" (or vcan-sim) the\n# simulated drives move the URDF's coupled arm.\n",
  '''
 [daemon]
 loop-rate-hz = 500
@@ -83,7 +88,7 @@ interface = "can0"
 bitrate = 1_000_000
 ''', "urdf/master-3dof.urdf", "master", "m", [1/80]*3, 0.9, "cia402", 1e-3, 60.0, 30.0, 200.0)
 gen("slave-7dof.toml",
- "# rtobd: a 7-DOF surgical slave arm (config/urdf/slave-7dof.urdf) on one CAN bus.\n#\n# Harmonic-drive joints (160:1 at the shoulder, 100:1 at the elbow, 50:1 at the wrist) with\n# the paper's motor on CiA 402 drives. The arm's g(q) from the URDF replaces the per-joint\n# gravity model in the RTOB and in gravity hold. Seven CiA 402 axes with the standard PDO\n# mapping fit a 1 Mbit/s bus only at a low rate: this arm runs at 250 Hz until compact\n# PDOs or CAN FD (several buses, one cycle) are available. With bus.kind = \"sim\" each\n# joint is simulated alone, not yet as the coupled arm.\n",
+ "# rtobd: a 7-DOF surgical slave arm (config/urdf/slave-7dof.urdf) on one CAN bus.\n#\n# Harmonic-drive joints (160:1 at the shoulder, 100:1 at the elbow, 50:1 at the wrist) with\n# the paper's motor on CiA 402 drives. The arm's g(q) from the URDF replaces the per-joint\n# gravity model in the RTOB and in gravity hold. Seven CiA 402 axes with the standard PDO\n# mapping fit a 1 Mbit/s bus only at a low rate: this arm runs at 250 Hz until compact\n# PDOs or CAN FD (several buses, one cycle) are available. With bus.kind = \"sim\" (or\n# vcan-sim) the simulated drives move the URDF's coupled arm.\n",
  '''
 [daemon]
 loop-rate-hz = 250

@@ -9,6 +9,7 @@ use super::{
 };
 use crate::drive::CanFrame;
 use crate::sim::drive::{DriveTruth, FrameQueue, SimDrive};
+use crate::sim::SimArm;
 
 pub use rtobd_core::sim::SimBusMode;
 
@@ -30,6 +31,8 @@ pub struct SimBus {
     pace_period_ns: u64,
     origin_ns: u64,
     bus_off: bool,
+    /// Arms whose joints are some of the drives: synced before the drives see a new time.
+    arms: Vec<SimArm>,
 }
 
 impl SimBus {
@@ -63,6 +66,30 @@ impl SimBus {
             pace_period_ns,
             origin_ns: monotonic_now_ns(),
             bus_off: false,
+            arms: Vec::new(),
+        }
+    }
+
+    /// The same bus with simulated arms over some of its drives (each built by
+    /// [`SimArm::attach`] on these drives): configuration time.
+    pub fn with_arms(mut self, arms: Vec<SimArm>) -> Self {
+        self.arms = arms;
+        self
+    }
+
+    /// The drives, to attach arms to before [`Self::with_arms`].
+    pub fn drives_mut(&mut self) -> &mut [Box<dyn SimDrive + Send>] {
+        &mut self.drives
+    }
+
+    /// Arm `index` (ground truth of the whole chain).
+    pub fn arm(&self, index: usize) -> Option<&SimArm> {
+        self.arms.get(index)
+    }
+
+    fn sync_arms(&mut self, now_us: u64) {
+        for arm in &mut self.arms {
+            arm.sync(now_us, &mut self.drives);
         }
     }
 
@@ -148,6 +175,7 @@ impl SimBus {
             self.sim_ns = drive_ns;
         }
         let now_us = drive_ns / 1000;
+        self.sync_arms(now_us);
         for i in 0..self.drives.len() {
             self.scratch.clear();
             self.drives[i].advance(now_us, &mut self.scratch);
@@ -191,6 +219,7 @@ impl CanBus for SimBus {
             return (0, Err(BusSendError::BusOff));
         }
         let (drive_ns, stamp_ns) = (self.drive_ns(), self.clock_ns());
+        self.sync_arms(drive_ns / 1000);
         for f in frames {
             for i in 0..self.drives.len() {
                 self.scratch.clear();

@@ -234,6 +234,24 @@ pub fn apply_arms(cfg: &mut Config, base_dir: &Path) -> Result<()> {
         for joint in &ordered {
             let axis_index = joint.axis;
             let axis = &mut cfg.axes[axis_index];
+            let sim = &axis.sim;
+            if let Some((key, _)) = [
+                ("link-shaft-mass-kg", sim.link_shaft_mass_kg),
+                ("link-load-mass-kg", sim.link_load_mass_kg),
+                ("link-com-distance-m", sim.link_com_distance_m),
+                ("link-inertia-zz-kg-m2", sim.link_inertia_zz_kg_m2),
+            ]
+            .into_iter()
+            .find(|(_, v)| *v != 0.0)
+            {
+                return Err(ConfigError::new(
+                    format!("axis[{axis_index}].sim.{key}"),
+                    format!(
+                        "axis {:?} drives URDF joint {:?} of arm {:?}: its simulated link is the URDF's; remove the key",
+                        axis.name, joint.urdf_joint, cfg.arms[i].name
+                    ),
+                ));
+            }
             if axis.identified.gravity.is_none() {
                 continue;
             }

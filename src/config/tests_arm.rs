@@ -138,12 +138,26 @@ fn mapping_mistakes_name_the_key() {
     let e = error(
         "per-joint-gravity",
         &[(
-            "torque-constant-nm-per-a = 0.24\nfriction = { coulomb-nm = 0.008, static-nm = 0.011, stribeck-velocity-rad-s = 0.5, viscous-nm-s-per-rad = 2.0e-5 }\n\n[axis.observer]\nvelocity-cutoff-hz = 60.0\ndob-cutoff-hz = 30.0\nrtob-cutoff-hz = 30.0\nhold-damping-nm-s-per-rad = 0.001\n\n[[axis]]\nname = \"m-shoulder\"",
-            "torque-constant-nm-per-a = 0.24\nfriction = { coulomb-nm = 0.008, static-nm = 0.011, stribeck-velocity-rad-s = 0.5, viscous-nm-s-per-rad = 2.0e-5 }\ngravity = { amplitude-motor-nm = 0.02, offset-rad = 0.0 }\n\n[axis.observer]\nvelocity-cutoff-hz = 60.0\ndob-cutoff-hz = 30.0\nrtob-cutoff-hz = 30.0\nhold-damping-nm-s-per-rad = 0.001\n\n[[axis]]\nname = \"m-shoulder\"",
+            "inertia-kg-m2 = 4.3251e-05\n",
+            "inertia-kg-m2 = 4.3251e-05\ngravity = { amplitude-motor-nm = 0.02, offset-rad = 0.0 }\n",
         )],
     );
     assert_eq!(e.path, "axis[0].identified.gravity");
     assert!(e.message.contains("whose gravity is the arm's g(q)"), "{e}");
+
+    // So is a simulated link on one: the URDF is the joint's link.
+    let e = error(
+        "sim-link",
+        &[(
+            "viscous-nm-s-per-rad = 2.0e-5 }\n\n[[axis]]\nname = \"m-shoulder\"",
+            "viscous-nm-s-per-rad = 2.0e-5 }\nlink-load-mass-kg = 1.0\n\n[[axis]]\nname = \"m-shoulder\"",
+        )],
+    );
+    assert_eq!(e.path, "axis[0].sim.link-load-mass-kg");
+    assert!(
+        e.message.contains("its simulated link is the URDF's"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -3,8 +3,8 @@
 //! hand the bus to the job (activate, run, deactivate), take the drives down (shut
 //! down). Nothing here runs on the real-time thread.
 
-use super::setup::{sim_drives, CycleParts};
-use crate::bus::{CanBus, SimBus, SimBusMode, SocketCanBus};
+use super::setup::{sim_bus, CycleParts};
+use crate::bus::{CanBus, SimBusMode, SocketCanBus};
 use crate::config::{BusKind, Config};
 use crate::rt::bringup::{bring_up_cia402, take_down_cia402};
 
@@ -23,10 +23,7 @@ pub fn with_configured_bus<J: OnBus>(
     job: J,
 ) -> anyhow::Result<J::Output> {
     match cfg.bus.kind {
-        BusKind::Sim => job.run(match sim_mode {
-            SimBusMode::Paced => SimBus::paced(cfg.daemon.period_ns(), sim_drives(cfg)?),
-            mode => SimBus::new(mode, sim_drives(cfg)?),
-        }),
+        BusKind::Sim => job.run(sim_bus(cfg, sim_mode)?),
         BusKind::Socketcan => {
             let sc = cfg
                 .socketcan_config()

@@ -2,17 +2,23 @@
 //! allocates, may fail with a message naming the axis).
 
 use crate::bus::CanBus;
+use crate::bus::SimBus;
 use crate::config::{BusKind, Config, StartMode, StopMode};
 use crate::control::{ArmCoupling, ArmJointAxis};
 use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::NodeId;
 use crate::drive::{AnyDrive, ProtocolKind};
+use crate::model::arm::MAX_ARM_JOINTS;
 use crate::model::GravityModel;
 use crate::rt::{
     AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, Mode, PairSpec,
     StopSpec, Telemetry,
 };
 use crate::sim::drive::{SimDrive, SimDriveConfig};
+use crate::sim::{
+    ArmMotor, ArmPlant, ArmPlantConfig, SimArm, SimBusMode, ARM_FRICTION_SMOOTHING_RAD_S,
+    ARM_SUBSTEP_S,
+};
 use crossbeam_channel::{Receiver, Sender};
 
 /// The host's own CANopen node id (its heartbeat producer; the drives consume it).
@@ -203,6 +209,72 @@ pub fn sim_drives(cfg: &Config) -> Result<Vec<Box<dyn SimDrive + Send>>, SetupEr
                 .map_err(|e| SetupError(format!("axis `{}` simulation: {e}", a.name)))
         })
         .collect()
+}
+
+/// The simulated bus of a `bus.kind = "sim"` configuration: its drives, with every
+/// `[[arm]]`'s joints coupled through the arm's dynamics.
+pub fn sim_bus(cfg: &Config, mode: SimBusMode) -> Result<SimBus, SetupError> {
+    let mut drives = sim_drives(cfg)?;
+    let arms = simulated_arms(cfg, &mut drives)?;
+    Ok(match mode {
+        SimBusMode::Paced => SimBus::paced(cfg.daemon.period_ns(), drives),
+        mode => SimBus::new(mode, drives),
+    }
+    .with_arms(arms))
+}
+
+/// Every `[[arm]]` simulated over `drives` (one per axis, in the configuration's order):
+/// the URDF's chain with each joint's true motor, gearbox and friction from its axis's
+/// simulated drive (`[axis.sim]`); the drives' plants are coupled to it.
+pub fn simulated_arms(
+    cfg: &Config,
+    drives: &mut [Box<dyn SimDrive + Send>],
+) -> Result<Vec<SimArm>, SetupError> {
+    let mut arms = Vec::with_capacity(cfg.arms.len());
+    for (arm, coupling) in cfg.arms.iter().zip(arm_couplings(cfg)?) {
+        let mut motors = [ArmMotor {
+            motor: crate::model::MotorParams::paper_default(),
+            friction: crate::model::FrictionParams::NONE,
+            ratio: 1.0,
+            efficiency: 1.0,
+            zero_offset_rad: 0.0,
+        }; MAX_ARM_JOINTS];
+        let mut members = Vec::with_capacity(arm.joints.len());
+        for (k, j) in coupling.joint_axes().iter().enumerate() {
+            let plant = drives
+                .get(j.axis)
+                .and_then(|d| d.sim_plant())
+                .ok_or_else(|| {
+                    SetupError(format!(
+                        "arm `{}`: axis {} has no simulated joint",
+                        arm.name, j.axis
+                    ))
+                })?;
+            let joint = plant.config().joint;
+            motors[k] = ArmMotor {
+                motor: joint.motor,
+                friction: joint.friction,
+                ratio: joint.gearbox.ratio,
+                efficiency: joint.gearbox.efficiency,
+                zero_offset_rad: j.zero_offset_rad,
+            };
+            members.push(j.axis);
+        }
+        let plant = ArmPlant::new(
+            ArmPlantConfig {
+                model: coupling.model,
+                motors,
+                max_substep_s: ARM_SUBSTEP_S,
+                friction_smoothing_rad_s: ARM_FRICTION_SMOOTHING_RAD_S,
+            },
+            &[0.0; MAX_ARM_JOINTS],
+        );
+        arms.push(
+            SimArm::attach(plant, &members, drives)
+                .map_err(|e| SetupError(format!("arm `{}` simulation: {e}", arm.name)))?,
+        );
+    }
+    Ok(arms)
 }
 
 /// Every axis's simulated drive, whatever the bus kind: what `vcan-sim` puts on a

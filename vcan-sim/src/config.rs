@@ -7,7 +7,7 @@
 use rtobd::config::{BusKind, Config};
 use rtobd::drive::ProtocolKind;
 use rtobd::sim::drive::SimDrive;
-use rtobd::sim::ClockMode;
+use rtobd::sim::{ClockMode, SimArm};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -76,19 +76,22 @@ impl Default for SimConfig {
     }
 }
 
-/// A simulated drive and what names it.
-pub struct NamedDrive {
+/// What names a simulated drive.
+pub struct DriveName {
     /// The axis's name.
     pub name: String,
     /// CANopen node id or MIT motor id.
     pub node_id: u8,
-    pub drive: Box<dyn SimDrive + Send>,
 }
 
 /// What [`SimConfig::build`] produces.
 pub struct Simulation {
     pub interface: String,
-    pub drives: Vec<NamedDrive>,
+    /// One per axis, in the robot's order; `names[i]` names `drives[i]`.
+    pub drives: Vec<Box<dyn SimDrive + Send>>,
+    pub names: Vec<DriveName>,
+    /// The robot's `[[arm]]`s over those drives (synced before the drives see a new time).
+    pub arms: Vec<SimArm>,
 }
 
 fn check(ok: bool, path: &str, msg: &str) -> anyhow::Result<()> {
@@ -169,22 +172,31 @@ impl SimConfig {
         }
         let configs = rtobd::daemon::setup::simulated_axes(&robot)?;
         let mut drives = Vec::with_capacity(configs.len());
+        let mut names = Vec::with_capacity(configs.len());
         for (mut config, axis) in configs.into_iter().zip(&robot.axes) {
             config.plant_mut().max_substep_s = self.substep_us * 1e-6;
-            drives.push(NamedDrive {
+            names.push(DriveName {
                 name: axis.name.clone(),
                 node_id: config.node_id(),
-                drive: config
+            });
+            drives.push(
+                config
                     .build()
                     .map_err(|e| anyhow::anyhow!("axis `{}` simulation: {e}", axis.name))?,
-            });
+            );
         }
+        let arms = rtobd::daemon::setup::simulated_arms(&robot, &mut drives)?;
         let interface = match (&self.interface, robot.bus.kind) {
             (Some(i), _) => i.clone(),
             (None, BusKind::Socketcan) => robot.bus.interface.clone(),
             (None, _) => "vcan0".to_owned(),
         };
-        Ok(Simulation { interface, drives })
+        Ok(Simulation {
+            interface,
+            drives,
+            names,
+            arms,
+        })
     }
 }
 
@@ -206,7 +218,7 @@ mod tests {
         let sim = SimConfig::default().build().unwrap();
         assert_eq!(sim.interface, "vcan0");
         let ids: Vec<(&str, u8)> = sim
-            .drives
+            .names
             .iter()
             .map(|d| (d.name.as_str(), d.node_id))
             .collect();
@@ -295,6 +307,24 @@ mod tests {
         let drives = sim("").unwrap().drives;
         assert_eq!(drives.len(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// An `[[arm]]` robot: its joints' drives are coupled through one simulated arm, as
+    /// on the daemon's in-process simulated bus (`rtobd::daemon::setup::simulated_arms`).
+    #[test]
+    fn an_arm_robot_simulates_the_coupled_arm() {
+        let robot = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/master-3dof.toml");
+        let sim = SimConfig::from_toml(&format!("robot = {robot:?}\n"), Path::new("."))
+            .unwrap()
+            .build()
+            .unwrap();
+        assert_eq!(sim.interface, "can0", "the robot's interface");
+        assert_eq!((sim.drives.len(), sim.arms.len()), (3, 1));
+        assert!(sim
+            .drives
+            .iter()
+            .all(|d| d.sim_plant().is_some_and(|p| p.is_coupled())));
+        assert_eq!(sim.arms[0].plant().config().model.joint_count(), 3);
     }
 
     #[test]

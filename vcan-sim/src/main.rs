@@ -4,7 +4,7 @@
 
 mod config;
 
-use config::{NamedDrive, SimConfig, Simulation};
+use config::{DriveName, SimConfig, Simulation};
 use rtobd::bus::{monotonic_now_ns, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::nmt::decode_sync;
 use rtobd::ipc::truth::{DriveTruthSample, TruthPublisher, TruthSample, MAX_TRUTH_DRIVES};
@@ -106,6 +106,8 @@ fn main() -> anyhow::Result<()> {
     let Simulation {
         interface,
         mut drives,
+        names,
+        mut arms,
     } = cfg.build()?;
     let mut bus = SocketCanBus::open(&SocketCanConfig {
         interface: interface.clone(),
@@ -152,7 +154,7 @@ fn main() -> anyhow::Result<()> {
         "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
         drives.len(),
         interface,
-        drives
+        names
             .iter()
             .map(|d| format!("{} = node {}", d.name, d.node_id))
             .collect::<Vec<_>>()
@@ -176,11 +178,7 @@ fn main() -> anyhow::Result<()> {
                 let host_us = rx.timestamp_ns / 1000;
                 let t_us = if decode_sync(&rx.frame).is_ok() {
                     let period_us = cfg.sync_period_us.unwrap_or_else(|| {
-                        match drives
-                            .iter()
-                            .map(|d| d.drive.sync_period_us())
-                            .find(|&p| p > 0)
-                        {
+                        match drives.iter().map(|d| d.sync_period_us()).find(|&p| p > 0) {
                             Some(p) => p,
                             None => DEFAULT_SYNC_PERIOD_US,
                         }
@@ -189,7 +187,10 @@ fn main() -> anyhow::Result<()> {
                 } else {
                     clock.at(host_us)
                 };
-                for NamedDrive { drive: d, .. } in drives.iter_mut() {
+                for arm in &mut arms {
+                    arm.sync(t_us, &mut drives);
+                }
+                for d in drives.iter_mut() {
                     q.clear();
                     d.receive(t_us, &rx.frame, &mut q);
                     send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
@@ -197,7 +198,10 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let t_us = clock.at(monotonic_now_ns() / 1000);
-        for NamedDrive { drive: d, .. } in drives.iter_mut() {
+        for arm in &mut arms {
+            arm.sync(t_us, &mut drives);
+        }
+        for d in drives.iter_mut() {
             q.clear();
             d.advance(t_us, &mut q);
             send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
@@ -206,10 +210,10 @@ fn main() -> anyhow::Result<()> {
             if t_us >= last_truth + 1000 {
                 last_truth = t_us;
                 sample.monotonic_ns = monotonic_now_ns();
-                for (d, slot) in drives.iter().zip(sample.drives.iter_mut()) {
-                    let t = d.drive.truth();
+                for ((d, n), slot) in drives.iter().zip(&names).zip(sample.drives.iter_mut()) {
+                    let t = d.truth();
                     *slot = DriveTruthSample {
-                        node_id: u32::from(d.node_id),
+                        node_id: u32::from(n.node_id),
                         flags: u32::from(t.enabled)
                             | u32::from(t.fault) << 1
                             | u32::from(t.watchdog_tripped) << 2,
@@ -229,7 +233,7 @@ fn main() -> anyhow::Result<()> {
         }
         if print && t_us >= last_print + 100_000 {
             last_print = t_us;
-            for NamedDrive { name, drive, .. } in &drives {
+            for (drive, DriveName { name, .. }) in drives.iter().zip(&names) {
                 let t = drive.truth();
                 println!(
                     "{:9.3} {name:>8} theta={:+10.4} rad omega={:+9.3} rad/s torque={:+8.5} N*m external={:+8.5} N*m enabled={} fault={} watchdog={}",

@@ -60,6 +60,8 @@ pub struct ArmPlant {
     q_rad: JointArray,
     qd_rad_s: JointArray,
     t_s: f64,
+    /// Joints held by their brakes: no motion, the rest of the chain moves around them.
+    locked: [bool; MAX_ARM_JOINTS],
 }
 
 type Vector = SVector<f64, MAX_ARM_JOINTS>;
@@ -82,6 +84,17 @@ impl ArmPlant {
             q_rad,
             qd_rad_s: [0.0; MAX_ARM_JOINTS],
             t_s: 0.0,
+            locked: [false; MAX_ARM_JOINTS],
+        }
+    }
+
+    /// Lock joint `i` (its brake engaged: it stops at once and stays) or release it.
+    pub fn set_locked(&mut self, i: usize, locked: bool) {
+        if i < MAX_ARM_JOINTS {
+            if locked {
+                self.qd_rad_s[i] = 0.0;
+            }
+            self.locked[i] = locked;
         }
     }
 
@@ -103,7 +116,7 @@ impl ArmPlant {
     }
 
     /// URDF accelerations at state `(q, q_dot)` for motor currents `current_a` and external
-    /// motor-side load torques `external_nm`, rad/s^2.
+    /// motor-side load torques `external_nm`, rad/s^2 (zero on locked joints).
     pub fn acceleration(
         &self,
         q_rad: &JointArray,
@@ -131,6 +144,15 @@ impl ArmPlant {
                 a[(i, j)] = m[i][j];
             }
             a[(i, i)] += mo.efficiency * mo.motor.inertia_kg_m2 / (mo.ratio * mo.ratio);
+        }
+        // A locked joint does not accelerate; the others move with it held.
+        for i in (0..n).filter(|&i| self.locked[i]) {
+            for j in 0..n {
+                a[(i, j)] = 0.0;
+                a[(j, i)] = 0.0;
+            }
+            a[(i, i)] = 1.0;
+            b[i] = 0.0;
         }
         let x = a
             .cholesky()

@@ -8,9 +8,10 @@
 //! returns the [`Truth`] that estimates are judged against. [`SimClock`] gives drives
 //! hosted beside a real bus (vcan-sim) their time: the host's, or locked to SYNC.
 //! [`ArmPlant`] integrates a whole URDF arm with a geared motor at every joint (the
-//! coupled dynamics M(q), C, g(q)).
+//! coupled dynamics M(q), C, g(q)); [`SimArm`] puts it behind the joints' simulated drives.
 
 mod arm_plant;
+mod arm_sim;
 pub mod clock;
 pub mod drive;
 mod environment;
@@ -18,6 +19,7 @@ mod plant;
 mod rng;
 
 pub use arm_plant::{ArmJointTruth, ArmMotor, ArmPlant, ArmPlantConfig};
+pub use arm_sim::{SimArm, SimArmError, ARM_FRICTION_SMOOTHING_RAD_S, ARM_SUBSTEP_S};
 pub use clock::{ClockMode, SimClock};
 
 /// How the in-process simulated bus's time relates to the wall clock.
@@ -36,5 +38,5 @@ pub enum SimBusMode {
 }
 
 pub use environment::{Disturbance, Environment, EnvironmentTorques, Hand, Wall};
-pub use plant::{Plant, PlantConfig, Truth};
+pub use plant::{CoupledJointState, Plant, PlantConfig, Truth};
 pub use rng::Rng;

@@ -74,7 +74,23 @@ struct State {
     current: f64,
 }
 
+/// What a coupled joint's arm says about it (motor side), set before the drive advances.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CoupledJointState {
+    pub theta_rad: f64,
+    pub omega_rad_s: f64,
+    pub accel_rad_s2: f64,
+    /// The arm's gravity at this motor, N*m.
+    pub gravity_nm: f64,
+    pub friction_nm: f64,
+}
+
 /// A simulated joint. Deterministic for a given [`PlantConfig::seed`].
+///
+/// A joint of a simulated arm is *coupled* ([`Plant::couple`]): the arm integrates the
+/// chain (`ArmPlant`) and sets this joint's state; [`Plant::advance`] then only keeps
+/// time, takes the drive's current and evaluates the environment, so the drive above it
+/// works unchanged.
 #[derive(Debug, Clone)]
 pub struct Plant {
     config: PlantConfig,
@@ -84,6 +100,9 @@ pub struct Plant {
     brake_engaged: bool,
     t_s: f64,
     rng: Rng,
+    coupled: Option<CoupledJointState>,
+    /// Coupled: the environment's load torque at the last advance, N*m.
+    environment_nm: f64,
 }
 
 impl Plant {
@@ -100,7 +119,42 @@ impl Plant {
             t_s: 0.0,
             rng: Rng::new(config.seed),
             config,
+            coupled: None,
+            environment_nm: 0.0,
         }
+    }
+
+    /// Make this joint part of a simulated arm, which integrates it from now on.
+    pub fn couple(&mut self) {
+        self.coupled = Some(CoupledJointState {
+            theta_rad: self.state.theta,
+            ..CoupledJointState::default()
+        });
+    }
+
+    /// Whether an arm integrates this joint.
+    pub fn is_coupled(&self) -> bool {
+        self.coupled.is_some()
+    }
+
+    /// The arm's state of this joint (coupled joints only; ignored otherwise).
+    pub fn set_coupled_state(&mut self, s: CoupledJointState) {
+        if self.coupled.is_some() {
+            self.coupled = Some(s);
+            self.state.theta = s.theta_rad;
+            self.state.omega = s.omega_rad_s;
+        }
+    }
+
+    /// Coupled: the environment's load torque at the last advance, N*m (what the arm
+    /// applies to this joint next).
+    pub fn environment_nm(&self) -> f64 {
+        self.environment_nm
+    }
+
+    /// The current flowing now, A.
+    pub fn current_a(&self) -> f64 {
+        self.state.current
     }
 
     pub fn config(&self) -> &PlantConfig {
@@ -153,6 +207,28 @@ impl Plant {
         let h = period_s / n as f64;
         let noise = self.config.current_noise_std_a * self.rng.normal();
         let drive_a = current_ref_a + noise;
+        if let Some(c) = self.coupled {
+            self.state.current = drive_a;
+            self.t_s += period_s;
+            let j = &self.config.joint;
+            let environment = env.torques(j, self.t_s, c.theta_rad, c.omega_rad_s);
+            self.environment_nm = environment.total_nm();
+            return Truth {
+                t_s: self.t_s,
+                theta_rad: c.theta_rad,
+                omega_rad_s: c.omega_rad_s,
+                accel_rad_s2: c.accel_rad_s2,
+                current_a: drive_a,
+                friction_nm: c.friction_nm,
+                gravity_nm: c.gravity_nm,
+                environment,
+                disturbance_nm: nominal.torque_constant_nm_per_a * drive_a
+                    - nominal.inertia_kg_m2 * c.accel_rad_s2,
+                external_nm: environment.total_nm(),
+                stuck: self.brake_engaged,
+                brake_nm: 0.0,
+            };
+        }
         for _ in 0..n {
             self.substep(drive_a, h, env);
         }

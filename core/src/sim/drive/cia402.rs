@@ -456,6 +456,18 @@ impl SimDrive for SimCia402Drive {
         SimCia402Drive::inject_fault(self, error_code, out);
     }
 
+    fn sim_plant(&self) -> Option<&Plant> {
+        Some(&self.plant)
+    }
+
+    fn sim_plant_mut(&mut self) -> Option<&mut Plant> {
+        Some(&mut self.plant)
+    }
+
+    fn motor_current_a(&self) -> f64 {
+        self.applied_nm / self.cfg.nominal.torque_constant_nm_per_a
+    }
+
     fn receive(&mut self, now_us: u64, frame: &CanFrame, out: &mut FrameQueue) {
         self.step_to(now_us, out);
         if self.booting_until_us.is_some() {

@@ -321,6 +321,19 @@ impl SimMitDrive {
 }
 
 impl SimDrive for SimMitDrive {
+    fn sim_plant(&self) -> Option<&Plant> {
+        Some(&self.plant)
+    }
+
+    fn sim_plant_mut(&mut self) -> Option<&mut Plant> {
+        Some(&mut self.plant)
+    }
+
+    fn motor_current_a(&self) -> f64 {
+        self.law_output_nm() * self.cfg.output_rad_per_motor_rad
+            / self.cfg.nominal.torque_constant_nm_per_a
+    }
+
     /// Damiao reports the fault in its status nibble (over-current 0x2310 maps to 0x8
     /// "over-current"); a CubeMars motor has no fault report, so it just stops.
     fn inject_fault(&mut self, error_code: u16, _out: &mut FrameQueue) {

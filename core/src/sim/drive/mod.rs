@@ -168,4 +168,21 @@ pub trait SimDrive {
     /// Latch a drive fault with this error code (tests: over-current 0x2310 etc.); a drive
     /// that cannot fault ignores it.
     fn inject_fault(&mut self, _error_code: u16, _out: &mut FrameQueue) {}
+
+    /// The drive's joint (None: a drive with no plant, e.g. a test double). A simulated
+    /// arm couples it and sets its state.
+    fn sim_plant(&self) -> Option<&crate::sim::Plant> {
+        None
+    }
+
+    /// See [`Self::sim_plant`].
+    fn sim_plant_mut(&mut self) -> Option<&mut crate::sim::Plant> {
+        None
+    }
+
+    /// The motor current the drive makes flow from now until its next command or event,
+    /// A (what it would integrate its own plant with; 0 when its power stage is off).
+    fn motor_current_a(&self) -> f64 {
+        0.0
+    }
 }
