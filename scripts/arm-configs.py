@@ -54,7 +54,7 @@ def gen(out, header, daemon, urdf, arm_name, prefix, ratios, eff, proto, kd, vel
     data = model.createData()
     m = pin.crba(model, data, np.zeros(model.nq))
     names = list(model.names)[1:]
-    s = header + daemon
+    s = header + daemon.replace("{NAME}", out.removesuffix(".toml"))
     for i, n in enumerate(names):
         r = ratios[i]
         j = 2.0e-5 + r*r/eff*m[i, i]
@@ -75,28 +75,32 @@ joints = [
     s += ']\n'
     open(ROOT+"config/"+out, "w").write(s)
 gen("master-3dof.toml",
- "# rtobd: a 3-DOF surgical master arm (config/urdf/master-3dof.urdf) on one CAN bus.\n#\n# Each joint is the paper's motor behind an 80:1 gearbox on a CiA 402 drive. The arm's g(q)\n# from the URDF replaces the per-joint gravity model in the RTOB and in gravity hold, so the\n# arm stops anywhere in \"hold\". `rtobd check-config` prints the arm's gravity and inertia\n# per joint. Three CiA 402 axes need more than a 1 Mbit/s bus at 1 kHz with the\n# standard PDO mapping: this arm runs at 500 Hz. With bus.kind = \"sim\" (or vcan-sim) the\n# simulated drives move the URDF's coupled arm.\n",
+ "# rtobd: a 3-DOF surgical master arm (config/urdf/master-3dof.urdf) on one CAN bus.\n#\n# Each joint is the paper's motor behind an 80:1 gearbox on a CiA 402 drive. The arm's g(q)\n# from the URDF replaces the per-joint gravity model in the RTOB and in gravity hold, so the\n# arm stops anywhere in \"hold\". `rtobd check-config` prints the arm's gravity and inertia\n# per joint. Three CiA 402 axes need more than a 1 Mbit/s bus at 1 kHz with the\n# standard PDO mapping: this arm runs at 500 Hz. `rtobd --config config/master-3dof.toml`\n# runs it on the built-in simulation of the coupled arm.\n",
  '''
 [daemon]
 loop-rate-hz = 500
 mode-at-start = "hold"
-command-socket = "/run/rtobd/control.sock"
+command-socket = "/tmp/rtobd-{NAME}/control.sock"
 
 [bus]
-kind = "socketcan"
-interface = "can0"
+# The built-in simulation: the URDF's coupled arm behind simulated CiA 402 drives. For the
+# hardware, kind = "socketcan" with interface = "can0" (vcan-sim simulates this file).
+kind = "sim"
+sim-mode = "paced"
 bitrate = 1_000_000
 ''', "urdf/master-3dof.urdf", "master", "m", [1/80]*3, 0.9, "cia402", 1e-3, 60.0, 30.0, 200.0)
 gen("slave-7dof.toml",
- "# rtobd: a 7-DOF surgical slave arm (config/urdf/slave-7dof.urdf) on one CAN bus.\n#\n# Harmonic-drive joints (160:1 at the shoulder, 100:1 at the elbow, 50:1 at the wrist) with\n# the paper's motor on CiA 402 drives. The arm's g(q) from the URDF replaces the per-joint\n# gravity model in the RTOB and in gravity hold. Seven CiA 402 axes with the standard PDO\n# mapping fit a 1 Mbit/s bus only at a low rate: this arm runs at 250 Hz until compact\n# PDOs or CAN FD (several buses, one cycle) are available. With bus.kind = \"sim\" (or\n# vcan-sim) the simulated drives move the URDF's coupled arm.\n",
+ "# rtobd: a 7-DOF surgical slave arm (config/urdf/slave-7dof.urdf) on one CAN bus.\n#\n# Harmonic-drive joints (160:1 at the shoulder, 100:1 at the elbow, 50:1 at the wrist) with\n# the paper's motor on CiA 402 drives. The arm's g(q) from the URDF replaces the per-joint\n# gravity model in the RTOB and in gravity hold. Seven CiA 402 axes with the standard PDO\n# mapping fit a 1 Mbit/s bus only at a low rate: this arm runs at 250 Hz until compact\n# PDOs or CAN FD (several buses, one cycle) are available. `rtobd --config\n# config/slave-7dof.toml` runs it on the built-in simulation of the coupled arm.\n",
  '''
 [daemon]
 loop-rate-hz = 250
 mode-at-start = "hold"
-command-socket = "/run/rtobd/control.sock"
+command-socket = "/tmp/rtobd-{NAME}/control.sock"
 
 [bus]
-kind = "socketcan"
-interface = "can0"
+# The built-in simulation: the URDF's coupled arm behind simulated CiA 402 drives. For the
+# hardware, kind = "socketcan" with interface = "can0" (vcan-sim simulates this file).
+kind = "sim"
+sim-mode = "paced"
 bitrate = 1_000_000
 ''', "urdf/slave-7dof.urdf", "slave", "s", [1/160,1/160,1/100,1/100,1/50,1/50,1/50], 0.8, "cia402", 2e-3, 30.0, 15.0, 100.0)
