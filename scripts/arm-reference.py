@@ -3,8 +3,9 @@
 
 Writes tests/data/arm/<urdf stem>.json: for a few hundred random states (q within the
 URDF limits, q_dot and q_ddot uniform), the inverse dynamics (RNEA), the gravity torques,
-the mass matrix (CRBA), the Coriolis/centrifugal torques C(q, q_dot)q_dot and the forward
-dynamics (ABA) for a random torque. tests/arm_dynamics.rs compares rtobd's arm model to
+the mass matrix (CRBA), the Coriolis/centrifugal torques C(q, q_dot)q_dot, the forward
+dynamics (ABA) for a random torque, and the tool frame's (the chain's last link) pose and
+Jacobian (LOCAL_WORLD_ALIGNED: origin velocity and angular velocity in the base frame). tests/arm_dynamics.rs compares rtobd's arm model to
 these numbers at 1e-9 relative; the file records the URDF's SHA-256 so that a changed
 URDF without new reference data fails that test.
 
@@ -20,6 +21,7 @@ import pinocchio as pin
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 URDFS = ["config/urdf/master-3dof.urdf", "config/urdf/slave-7dof.urdf"]
+TIPS = {"master-3dof": "handle", "slave-7dof": "tool_tip"}  # the chain's last link
 SAMPLES = 300
 GRAVITY_M_S2 = [0.0, 0.0, -9.80665]  # rtobd's default [[arm]] gravity
 
@@ -29,6 +31,7 @@ def reference(urdf_path: pathlib.Path, seed: int) -> dict:
     model.gravity.linear = np.array(GRAVITY_M_S2)
     data = model.createData()
     assert model.nq == model.nv, "continuous joints have nq != nv; not in the shipped URDFs"
+    tip = model.getFrameId(TIPS[urdf_path.stem], pin.FrameType.BODY)
     rng = np.random.default_rng(seed)
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
     samples = []
@@ -43,11 +46,16 @@ def reference(urdf_path: pathlib.Path, seed: int) -> dict:
         m = pin.crba(model, data, q).copy()
         m = np.triu(m) + np.triu(m, 1).T
         aba = pin.aba(model, data, q, qd, tau_in).copy()
+        pin.framesForwardKinematics(model, data, q)
+        tool = data.oMf[tip]
+        jac = pin.computeFrameJacobian(model, data, q, tip, pin.LOCAL_WORLD_ALIGNED)
         samples.append({
             "q_rad": q.tolist(), "qd_rad_s": qd.tolist(), "qdd_rad_s2": qdd.tolist(),
             "inverse_dynamics_nm": tau.tolist(), "gravity_nm": g.tolist(),
             "coriolis_nm": c.tolist(), "mass_matrix_kg_m2": m.tolist(),
             "aba_tau_nm": tau_in.tolist(), "aba_qdd_rad_s2": aba.tolist(),
+            "tool_origin_m": tool.translation.tolist(), "tool_rotation": tool.rotation.tolist(),
+            "tool_jacobian": jac.tolist(),
         })
     return {
         "urdf": str(urdf_path.relative_to(ROOT)),

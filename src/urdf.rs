@@ -34,7 +34,8 @@ pub struct UrdfArm {
     pub model: ArmModel,
     pub joint_names: Vec<String>,
     pub limits: Vec<UrdfJointLimit>,
-    /// The base link and the last link of the chain.
+    /// The base link and the last link of the chain (the tool frame: the last link welded
+    /// to the last moving body, e.g. an instrument tip).
     pub base_link: String,
     pub tip_link: String,
 }
@@ -130,6 +131,8 @@ struct Group<'a> {
     inertia: RigidBodyInertia,
     next: Option<(&'a urdf_rs::Joint, Pose)>,
     last_link: String,
+    /// The last welded link's frame in the group's frame.
+    last_pose: Pose,
 }
 
 impl<'a> Walker<'a> {
@@ -146,6 +149,7 @@ impl<'a> Walker<'a> {
         let mut inertia = link_inertia(self.link(link))?;
         let mut moving: Vec<(&'a urdf_rs::Joint, Pose)> = Vec::new();
         let mut last_link = link.to_owned();
+        let mut last_pose = Pose::identity();
         // Depth-first over fixed joints, each link's pose relative to the group's frame.
         let mut stack = vec![(link.to_owned(), Pose::identity())];
         while let Some((name, pose)) = stack.pop() {
@@ -162,6 +166,10 @@ impl<'a> Walker<'a> {
                         inertia =
                             inertia.welded(&child.transformed(&at.rotation, &at.translation_m));
                         last_link = joint.child.link.clone();
+                        last_pose = Pose {
+                            rotation: at.rotation,
+                            translation_m: at.translation_m,
+                        };
                         stack.push((joint.child.link.clone(), at));
                     }
                     urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
@@ -186,6 +194,7 @@ impl<'a> Walker<'a> {
             inertia,
             next: moving.pop(),
             last_link,
+            last_pose,
         })
     }
 }
@@ -231,6 +240,7 @@ pub fn arm_from_urdf(text: &str, gravity_base_m_s2: Vector3<f64>) -> Result<Urdf
     let mut joint_names = Vec::new();
     let mut limits = Vec::new();
     let mut tip_link = group.last_link.clone();
+    let mut tip_pose = Pose::identity();
     while let Some((joint, placement)) = group.next.take() {
         let next = walker.group(&joint.child.link)?;
         chain.push(ArmJoint {
@@ -256,18 +266,24 @@ pub fn arm_from_urdf(text: &str, gravity_base_m_s2: Vector3<f64>) -> Result<Urdf
             velocity_rad_s: joint.limit.velocity,
         });
         tip_link = next.last_link.clone();
+        tip_pose = Pose {
+            rotation: next.last_pose.rotation,
+            translation_m: next.last_pose.translation_m,
+        };
         group = next;
     }
-    let model = ArmModel::new(&chain, gravity_base_m_s2).map_err(|e| {
-        UrdfError::Model(match e {
-            crate::model::arm::ArmModelError::Axis { joint }
-            | crate::model::arm::ArmModelError::Placement { joint }
-            | crate::model::arm::ArmModelError::Body { joint, .. } => {
-                format!("URDF joint {:?} (chain {e})", joint_names[joint])
-            }
-            other => other.to_string(),
-        })
-    })?;
+    let model = ArmModel::new(&chain, gravity_base_m_s2)
+        .map(|m| m.with_tip(tip_pose.rotation, tip_pose.translation_m))
+        .map_err(|e| {
+            UrdfError::Model(match e {
+                crate::model::arm::ArmModelError::Axis { joint }
+                | crate::model::arm::ArmModelError::Placement { joint }
+                | crate::model::arm::ArmModelError::Body { joint, .. } => {
+                    format!("URDF joint {:?} (chain {e})", joint_names[joint])
+                }
+                other => other.to_string(),
+            })
+        })?;
     Ok(UrdfArm {
         robot_name: robot.name.clone(),
         model,

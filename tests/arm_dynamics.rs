@@ -1,7 +1,8 @@
 //! The arm model against Pinocchio, the field's reference implementation, on the shipped
 //! URDFs: inverse dynamics (RNEA), gravity, mass matrix (CRBA), Coriolis/centrifugal
-//! torques, and forward dynamics solved from M(q) and the bias torques (checked against
-//! Pinocchio's ABA), at a few hundred random states each.
+//! torques, forward dynamics solved from M(q) and the bias torques (checked against
+//! Pinocchio's ABA), and the tool frame's pose and geometric Jacobian, at a few hundred
+//! random states each.
 //!
 //! The reference numbers are tests/data/arm/*.json, written by scripts/arm-reference.py
 //! (Pinocchio 4.1.0 from PyPI `pin`); each records the SHA-256 of the URDF it was
@@ -121,7 +122,7 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
         },
         &[0.0; MAX_ARM_JOINTS],
     );
-    let mut worst = [0.0_f64; 6];
+    let mut worst = [0.0_f64; 7];
     for (k, s) in samples.iter().enumerate() {
         let (q, qd, qdd) = (
             array(&s["q_rad"]),
@@ -174,6 +175,22 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
             &array(&s["aba_qdd_rad_s2"])[..n],
             scale_of("aba_qdd_rad_s2"),
         ));
+        // The tool frame (the chain's last link): pose and Jacobian.
+        let pose = arm.model.tool_pose(&q);
+        let origin: Vec<f64> = serde_json::from_value(s["tool_origin_m"].clone()).unwrap();
+        let rotation: Vec<Vec<f64>> = serde_json::from_value(s["tool_rotation"].clone()).unwrap();
+        let jac: Vec<Vec<f64>> = serde_json::from_value(s["tool_jacobian"].clone()).unwrap();
+        let j = arm.model.tool_jacobian(&q);
+        let mut tool = compare("tool origin", k, pose.origin_m.as_slice(), &origin, 1.0);
+        for r in 0..3 {
+            let ours: Vec<f64> = (0..3).map(|c| pose.rotation[(r, c)]).collect();
+            tool = tool.max(compare("tool rotation", k, &ours, &rotation[r], 1.0));
+        }
+        for (r, row) in jac.iter().enumerate() {
+            let ours: Vec<f64> = (0..n).map(|c| j[(r, c)]).collect();
+            tool = tool.max(compare("tool Jacobian", k, &ours, row, 1.0));
+        }
+        worst[6] = worst[6].max(tool);
         let qdd_plant = plant.acceleration(&q, &qd, &tau_in, &[0.0; MAX_ARM_JOINTS]);
         worst[5] = worst[5].max(compare(
             "simulated arm",
@@ -184,9 +201,9 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
         ));
     }
     eprintln!(
-        "{stem}: {} states, worst relative difference RNEA {:.1e}, gravity {:.1e}, Coriolis {:.1e}, M {:.1e}, forward dynamics {:.1e}, simulated arm {:.1e}",
+        "{stem}: {} states, worst relative difference RNEA {:.1e}, gravity {:.1e}, Coriolis {:.1e}, M {:.1e}, forward dynamics {:.1e}, simulated arm {:.1e}, tool pose and Jacobian {:.1e}",
         samples.len(),
-        worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]
+        worst[0], worst[1], worst[2], worst[3], worst[4], worst[5], worst[6]
     );
 }
 

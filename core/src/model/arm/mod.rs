@@ -17,9 +17,11 @@
 
 mod dynamics;
 mod inertia;
+mod kinematics;
 
 pub use dynamics::BodyPose;
 pub use inertia::{InertiaError, RigidBodyInertia};
+pub use kinematics::{TipWrench, ToolJacobian, ToolPose, WRENCH_MIN_SINGULAR_RATIO};
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
@@ -67,6 +69,9 @@ pub struct ArmModel {
     joints: [ArmJoint; MAX_ARM_JOINTS],
     joint_count: usize,
     gravity_base_m_s2: Vector3<f64>,
+    /// The tool frame in the last body's frame (identity: the last body's own frame).
+    tip_rotation: Matrix3<f64>,
+    tip_translation_m: Vector3<f64>,
 }
 
 impl ArmModel {
@@ -111,7 +116,20 @@ impl ArmModel {
             joints,
             joint_count: chain.len(),
             gravity_base_m_s2,
+            tip_rotation: Matrix3::identity(),
+            tip_translation_m: Vector3::zeros(),
         })
+    }
+
+    /// The same arm with its tool frame at `translation_m`, turned by `rotation`, in the
+    /// last body's frame (a URDF's fixed joints after the last moving one). A rotation
+    /// that is not one, or a non-finite translation, leaves the tool frame unchanged.
+    pub fn with_tip(mut self, rotation: Matrix3<f64>, translation_m: Vector3<f64>) -> Self {
+        if is_rotation(&rotation) && translation_m.iter().all(|x| x.is_finite()) {
+            self.tip_rotation = rotation;
+            self.tip_translation_m = translation_m;
+        }
+        self
     }
 
     /// Number of revolute joints.

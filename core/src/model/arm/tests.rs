@@ -301,3 +301,68 @@ fn impossible_chains_are_refused_naming_the_joint() {
         Vector3::z()
     );
 }
+
+/// The geometric Jacobian against finite differences of the tool pose (computed by
+/// forward kinematics alone), with a tool frame off the last body.
+#[test]
+fn tool_jacobian_is_the_derivative_of_the_tool_pose() {
+    let arm = spatial_arm().with_tip(
+        rotation_from_rpy(0.2, -0.4, 1.0),
+        Vector3::new(0.03, -0.02, 0.11),
+    );
+    let q = array(&[0.3, -1.2, 2.1, 0.4]);
+    let j = arm.tool_jacobian(&q);
+    let h = 1e-6;
+    for i in 0..4 {
+        let (mut plus, mut minus) = (q, q);
+        plus[i] += h;
+        minus[i] -= h;
+        let (p, m) = (arm.tool_pose(&plus), arm.tool_pose(&minus));
+        let v = (p.origin_m - m.origin_m) / (2.0 * h);
+        let r_dot = (p.rotation - m.rotation) / (2.0 * h);
+        let w = r_dot * arm.tool_pose(&q).rotation.transpose(); // [omega]x in the base frame
+        let omega = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+        for k in 0..3 {
+            assert!((j[(k, i)] - v[k]).abs() < 1e-8, "linear {k} of joint {i}");
+            assert!(
+                (j[(3 + k, i)] - omega[k]).abs() < 1e-8,
+                "angular {k} of joint {i}"
+            );
+        }
+    }
+    assert!(j.column(5).iter().all(|x| *x == 0.0));
+}
+
+/// A force at the tool, turned into joint load torques `-J_v^T F`, comes back exactly
+/// (4 joints: force only, torque flagged); at a stretched-out singular posture nothing
+/// is claimed.
+#[test]
+fn tip_force_is_recovered_from_joint_torques_and_singular_postures_are_flagged() {
+    let arm = spatial_arm().with_tip(Matrix3::identity(), Vector3::new(0.0, 0.0, 0.1));
+    let q = array(&[0.3, -1.2, 2.1, 0.4]);
+    let force = Vector3::new(1.5, -2.0, 0.7);
+    let jv = arm.tool_jacobian(&q).fixed_rows::<3>(0).into_owned();
+    let tau = -(jv.transpose() * force);
+    let mut load = [0.0; MAX_ARM_JOINTS];
+    load[..MAX_ARM_JOINTS].copy_from_slice(tau.as_slice());
+    let w = arm.tip_wrench(&q, &load);
+    assert!(w.force_valid && !w.torque_valid);
+    for k in 0..3 {
+        assert!((w.force_base_n[k] - force[k]).abs() < 1e-9, "{w:?}");
+    }
+    assert_eq!(w.torque_base_nm, [0.0; 3]);
+    let r = arm.tool_pose(&q).rotation;
+    let in_tool = r.transpose() * force;
+    for k in 0..3 {
+        assert!((w.force_tool_n[k] - in_tool[k]).abs() < 1e-9);
+    }
+    // One revolute joint about z with the tool on its axis: no force can be seen.
+    let on_axis = ArmModel::new(
+        &[joint(Vector3::zeros(), rod(1.0, 0.1, 0.01)); 3],
+        Vector3::new(0.0, 0.0, -G),
+    )
+    .unwrap();
+    let w = on_axis.tip_wrench(&[0.0; MAX_ARM_JOINTS], &[1.0; MAX_ARM_JOINTS]);
+    assert!(!w.force_valid && !w.torque_valid);
+    assert_eq!(w.force_base_n, [0.0; 3]);
+}
