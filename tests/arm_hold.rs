@@ -37,28 +37,54 @@ struct Rig {
     n: usize,
 }
 
-/// `with_arm`: the controller knows the arm's g(q); otherwise its axes have no gravity model.
+/// The 3-DOF master behind 80:1 gearboxes. `with_arm`: the controller knows the arm's
+/// g(q); otherwise its axes have no gravity model.
 fn rig(with_arm: bool, posture_rad: [f64; 3]) -> Rig {
+    rig_for(
+        "master-3dof",
+        &[RATIO; 3],
+        EFFICIENCY,
+        1e-3,
+        with_arm,
+        &posture_rad,
+    )
+}
+
+/// An arm from a shipped URDF with the paper's motor at every joint.
+fn rig_for(
+    stem: &str,
+    ratios: &[f64],
+    efficiency: f64,
+    hold_damping_nm_s_per_rad: f64,
+    with_arm: bool,
+    posture_rad: &[f64],
+) -> Rig {
     let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/urdf/master-3dof.urdf"),
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/urdf/{stem}.urdf")),
     )
     .unwrap();
     let arm = arm_from_urdf(&text, Vector3::new(0.0, 0.0, -9.80665)).unwrap();
     let n = arm.model.joint_count();
+    assert_eq!((ratios.len(), posture_rad.len()), (n, n));
     let motor = MotorParams::paper_default();
-    let joint_motor = ArmMotor {
+    let motors: [ArmMotor; MAX_ARM_JOINTS] = std::array::from_fn(|i| ArmMotor {
         motor,
         friction: friction(),
-        ratio: RATIO,
-        efficiency: EFFICIENCY,
+        ratio: ratios.get(i).copied().unwrap_or(1.0),
+        efficiency,
         zero_offset_rad: 0.0,
-    };
-    let theta0: JointArray =
-        std::array::from_fn(|i| if i < n { posture_rad[i] / RATIO } else { 0.0 });
+    });
+    let theta0: JointArray = std::array::from_fn(|i| {
+        if i < n {
+            posture_rad[i] / ratios[i]
+        } else {
+            0.0
+        }
+    });
     let plant = ArmPlant::new(
         ArmPlantConfig {
             model: arm.model,
-            motors: [joint_motor; MAX_ARM_JOINTS],
+            motors,
             max_substep_s: 1e-4,
             friction_smoothing_rad_s: SMOOTHING_RAD_S,
         },
@@ -77,14 +103,15 @@ fn rig(with_arm: bool, posture_rad: [f64; 3]) -> Rig {
             let rtob = RtobModel {
                 torque_constant_nm_per_a: motor.torque_constant_nm_per_a,
                 // The rotor plus the arm inertia this joint sees at the start posture.
-                inertia_kg_m2: motor.inertia_kg_m2 + RATIO * RATIO / EFFICIENCY * mass[i][i],
+                inertia_kg_m2: motor.inertia_kg_m2
+                    + ratios[i] * ratios[i] / efficiency * mass[i][i],
                 friction: Some(friction()),
                 friction_sign_smoothing_rad_s: SMOOTHING_RAD_S,
                 gravity: None,
             };
             let mut spec =
                 AxisSpec::without_hold(observer, NominalParams::paper_default(), rtob, 5.0);
-            spec.hold_damping_nm_s_per_rad = 1e-3;
+            spec.hold_damping_nm_s_per_rad = hold_damping_nm_s_per_rad;
             spec
         })
         .collect();
@@ -97,8 +124,8 @@ fn rig(with_arm: bool, posture_rad: [f64; 3]) -> Rig {
         let joints: Vec<ArmJointAxis> = (0..n)
             .map(|axis| ArmJointAxis {
                 axis,
-                ratio: RATIO,
-                efficiency: EFFICIENCY,
+                ratio: ratios[axis],
+                efficiency,
                 zero_offset_rad: 0.0,
             })
             .collect();
@@ -192,4 +219,104 @@ fn the_rtob_with_the_arm_model_reads_the_true_external_torque() {
             "joint {i}: RTOB off the true external torque by {worst} N*m"
         );
     }
+}
+
+/// A contact force (and, on the 7-DOF arm, a torque) held on the tool while the arm is in
+/// hold: the wrench estimated from the joints' RTOBs and the Jacobian at the measured
+/// posture against the wrench applied (turned into joint loads by the plant's own posture).
+fn tip_wrench_case(
+    stem: &str,
+    ratios: &[f64],
+    efficiency: f64,
+    posture: &[f64],
+    force_n: [f64; 3],
+    torque_nm: [f64; 3],
+) -> (f64, f64) {
+    let mut rig = rig_for(stem, ratios, efficiency, 2e-3, true, posture);
+    let n = rig.n;
+    let model = *rig.plant.config();
+    let (f, m) = (Vector3::from(force_n), Vector3::from(torque_nm));
+    let mut out = vec![AxisOutput::default(); n];
+    let mut current = [0.0; MAX_ARM_JOINTS];
+    let mut external = [0.0; MAX_ARM_JOINTS];
+    let (mut err_f, mut err_m, mut count) = (0.0, 0.0, 0);
+    for k in 0..2000 {
+        let truth = rig.plant.advance(&current, &external, PERIOD_S);
+        let theta: Vec<Option<f64>> = truth[..n].iter().map(|t| Some(t.theta_rad)).collect();
+        rig.ctl.step(&theta, &mut out);
+        for (c, o) in current.iter_mut().zip(&out) {
+            *c = o.current_a;
+        }
+        // From 0.5 s on the environment pushes the tool: joint i is loaded with
+        // -(J^T W)_i, (r/eta) of it at the motor.
+        if k >= 500 {
+            let j = model.model.tool_jacobian(rig.plant.q_rad());
+            for i in 0..n {
+                let jt_w: f64 = (0..3)
+                    .map(|r| j[(r, i)] * f[r] + j[(3 + r, i)] * m[r])
+                    .sum();
+                let mo = &model.motors[i];
+                external[i] = -mo.ratio / mo.efficiency * jt_w;
+            }
+        }
+        if k >= 1000 {
+            let w = rig.ctl.tip_wrench(0).unwrap();
+            assert!(w.force_valid, "{w:?}");
+            let ef = Vector3::from(w.force_base_n) - f;
+            err_f += ef.norm_squared();
+            if w.torque_valid {
+                err_m += (Vector3::from(w.torque_base_nm) - m).norm_squared();
+            }
+            count += 1;
+        }
+    }
+    let q_moved = rig
+        .plant
+        .q_rad()
+        .iter()
+        .zip(posture)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let rms_f = (err_f / count as f64).sqrt();
+    let rms_m = (err_m / count as f64).sqrt();
+    eprintln!("{stem}: tip force {force_n:?} N, torque {torque_nm:?} N*m: RMS error {rms_f:.4} N, {rms_m:.5} N*m over 1 s (the arm moved {q_moved:.4} rad)");
+    (rms_f / f.norm(), rms_m / m.norm().max(1e-12))
+}
+
+#[test]
+fn the_tip_force_comes_from_the_joint_rtobs() {
+    // 3 joints: the force only.
+    let (rel_f, _) = tip_wrench_case(
+        "master-3dof",
+        &[RATIO; 3],
+        EFFICIENCY,
+        &[0.3, 0.5, 1.2],
+        [1.0, -0.5, 2.0],
+        [0.0; 3],
+    );
+    assert!(
+        rel_f < 0.05,
+        "3-DOF tip force off by {:.1} %",
+        100.0 * rel_f
+    );
+    // 7 joints: force and torque.
+    let ratios = [1.0 / 160.0, 1.0 / 160.0, 0.01, 0.01, 0.02, 0.02, 0.02];
+    let (rel_f, rel_m) = tip_wrench_case(
+        "slave-7dof",
+        &ratios,
+        0.8,
+        &[0.2, 0.6, -0.3, -1.2, 0.4, 0.8, 0.1],
+        [2.0, 1.0, -3.0],
+        [0.1, -0.05, 0.08],
+    );
+    assert!(
+        rel_f < 0.05,
+        "7-DOF tip force off by {:.1} %",
+        100.0 * rel_f
+    );
+    assert!(
+        rel_m < 0.05,
+        "7-DOF tip torque off by {:.1} %",
+        100.0 * rel_m
+    );
 }

@@ -185,6 +185,17 @@ impl Controller {
         true
     }
 
+    /// The wrench at arm `arm`'s tool implied by its joints' last RTOB estimates (the
+    /// force at the instrument tip, what the surgeon should feel), at the last measured
+    /// posture; None for an unknown arm. Real-time safe.
+    pub fn tip_wrench(&self, arm: usize) -> Option<crate::model::arm::TipWrench> {
+        let coupling = self.arms.get(arm)?;
+        Some(coupling.tip_wrench(
+            |a| self.axes[a].last_theta_rad(),
+            |a| self.axes[a].last_estimate().rtob_nm,
+        ))
+    }
+
     /// True once a safe stop has run long enough that the drives should be disabled.
     pub fn stop_complete(&self) -> bool {
         self.mode == Mode::FaultStop && self.stop_elapsed >= self.stop.stop_cycles

@@ -166,6 +166,11 @@ impl AxisLoop {
         &self.spec
     }
 
+    /// The estimate of the last fresh sample.
+    pub fn last_estimate(&self) -> &JointEstimate {
+        &self.last_estimate
+    }
+
     /// The last fresh angle, rad.
     pub fn last_theta_rad(&self) -> f64 {
         self.last_theta_rad

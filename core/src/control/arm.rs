@@ -9,7 +9,7 @@
 //! Mapping (as the configuration's `[[arm]]` states it): URDF angle `q = r*theta + offset`,
 //! motor-side torque `(r/eta)*tau` for a URDF joint torque `tau`.
 
-use crate::model::arm::{ArmModel, JointArray, MAX_ARM_JOINTS};
+use crate::model::arm::{ArmModel, JointArray, TipWrench, MAX_ARM_JOINTS};
 
 /// How one arm joint maps to its axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,6 +33,11 @@ impl ArmJointAxis {
     /// A URDF joint torque seen at the motor, `(r/eta)*tau`, N*m.
     pub fn motor_torque_nm(&self, urdf_torque_nm: f64) -> f64 {
         self.ratio / self.efficiency * urdf_torque_nm
+    }
+
+    /// A motor-side load torque as the URDF joint torque behind it, `(eta/r)*tau`, N*m.
+    pub fn urdf_torque_nm(&self, motor_torque_nm: f64) -> f64 {
+        self.efficiency / self.ratio * motor_torque_nm
     }
 }
 
@@ -65,13 +70,34 @@ impl ArmCoupling {
         &self.joints[..self.model.joint_count()]
     }
 
-    /// Gravity torque at each joint's motor, N*m (chain order), for motor angles given
-    /// per axis by `theta_of_axis`. Real-time safe.
-    pub fn gravity_motor_nm(&self, theta_of_axis: impl Fn(usize) -> f64) -> JointArray {
+    /// The URDF angles for motor angles given per axis by `theta_of_axis`.
+    pub fn urdf_angles_rad(&self, theta_of_axis: impl Fn(usize) -> f64) -> JointArray {
         let mut q = [0.0; MAX_ARM_JOINTS];
         for (qi, j) in q.iter_mut().zip(self.joint_axes()) {
             *qi = j.urdf_angle_rad(theta_of_axis(j.axis));
         }
+        q
+    }
+
+    /// The wrench at the tool from the joints' external load torques at the motors
+    /// (their RTOBs), N and N*m ([`ArmModel::tip_wrench`]). Real-time safe.
+    pub fn tip_wrench(
+        &self,
+        theta_of_axis: impl Fn(usize) -> f64,
+        load_motor_nm_of_axis: impl Fn(usize) -> f64,
+    ) -> TipWrench {
+        let q = self.urdf_angles_rad(theta_of_axis);
+        let mut load = [0.0; MAX_ARM_JOINTS];
+        for (l, j) in load.iter_mut().zip(self.joint_axes()) {
+            *l = j.urdf_torque_nm(load_motor_nm_of_axis(j.axis));
+        }
+        self.model.tip_wrench(&q, &load)
+    }
+
+    /// Gravity torque at each joint's motor, N*m (chain order), for motor angles given
+    /// per axis by `theta_of_axis`. Real-time safe.
+    pub fn gravity_motor_nm(&self, theta_of_axis: impl Fn(usize) -> f64) -> JointArray {
+        let q = self.urdf_angles_rad(theta_of_axis);
         let mut g = self.model.gravity_torques_nm(&q);
         for (gi, j) in g.iter_mut().zip(self.joint_axes()) {
             *gi = j.motor_torque_nm(*gi);
