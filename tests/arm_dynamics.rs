@@ -182,9 +182,9 @@ fn check(stem: &str, joints: &[&str], moving_mass_kg: f64) {
         let jac: Vec<Vec<f64>> = serde_json::from_value(s["tool_jacobian"].clone()).unwrap();
         let j = arm.model.tool_jacobian(&q);
         let mut tool = compare("tool origin", k, pose.origin_m.as_slice(), &origin, 1.0);
-        for r in 0..3 {
+        for (r, row) in rotation.iter().enumerate() {
             let ours: Vec<f64> = (0..3).map(|c| pose.rotation[(r, c)]).collect();
-            tool = tool.max(compare("tool rotation", k, &ours, &rotation[r], 1.0));
+            tool = tool.max(compare("tool rotation", k, &ours, row, 1.0));
         }
         for (r, row) in jac.iter().enumerate() {
             let ours: Vec<f64> = (0..n).map(|c| j[(r, c)]).collect();
