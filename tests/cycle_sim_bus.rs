@@ -382,3 +382,54 @@ fn bring_up_waits_for_a_slow_drive_to_boot_and_bounds_the_wait() {
         Err(BringupError::NoBootUp(100))
     );
 }
+
+/// The clutch over the bus (`Command::Clutch`, what `rtobctl clutch on|off` sends): while
+/// engaged the slave stays put as the hand moves the master; released, the slave follows
+/// again with the offset the master gained kept, not glided away.
+#[test]
+fn the_clutch_holds_the_slave_while_the_master_moves_and_release_keeps_the_offset() {
+    let mut r = rig();
+    r.cycle.enable_drives();
+    r.run(100);
+    r.send(Command::SetMode(Mode::Bilateral));
+    r.run(1000);
+    let theta = |r: &Rig, i: usize| r.cycle.bus.truth(i).unwrap().plant.theta_rad;
+    r.send(Command::Clutch(true));
+    // The slave was following the hand at up to 50 rad/s: hold's damping stops it.
+    r.run(300);
+    assert!(r.cycle.clutch());
+    let (m0, s0) = (theta(&r, 0), theta(&r, 1));
+    let mut slave_moved = 0.0_f64;
+    let mut master_moved = 0.0_f64;
+    for _ in 0..1000 {
+        r.cycle.run_once();
+        slave_moved = slave_moved.max((theta(&r, 1) - s0).abs());
+        master_moved = master_moved.max((theta(&r, 0) - m0).abs());
+    }
+    assert!(
+        master_moved > 2.0,
+        "the hand moved the master {master_moved} rad"
+    );
+    assert!(
+        slave_moved < 0.05,
+        "the clutched slave moved {slave_moved} rad"
+    );
+    let offset = theta(&r, 0) - theta(&r, 1);
+    assert!(
+        offset.abs() > 1.0,
+        "the master gained an offset: {offset} rad"
+    );
+    r.send(Command::Clutch(false));
+    let mut worst = 0.0_f64;
+    for k in 0..2000 {
+        r.cycle.run_once();
+        if k > 200 {
+            worst = worst.max((theta(&r, 0) - theta(&r, 1) - offset).abs());
+        }
+    }
+    assert!(!r.cycle.clutch() && !r.cycle.latch().is_faulted());
+    assert!(
+        worst < 0.2,
+        "after release the slave tracks the master with the offset kept: worst {worst} rad off"
+    );
+}

@@ -66,6 +66,12 @@ pub struct Controller {
     identify: Vec<Option<IdentifyCommand>>,
     pairs: Vec<PairSpec>,
     pair_offset_rad: Vec<f64>,
+    /// Per pair: the offset is removed at the align rate (entering bilateral) or kept
+    /// (a clutch release: the master was repositioned on purpose).
+    pair_offset_kept: Vec<bool>,
+    /// The clutch (a console's clutch pedal): while engaged in bilateral mode every pair
+    /// holds (slave: stop anywhere; master: free under gravity compensation and damping).
+    clutch: bool,
     stop: StopSpec,
     mode: Mode,
     blend_cycles: u32,
@@ -92,6 +98,8 @@ impl Controller {
             identify: vec![None; axes.len()],
             pairs: pairs.to_vec(),
             pair_offset_rad: vec![0.0; pairs.len()],
+            pair_offset_kept: vec![false; pairs.len()],
+            clutch: false,
             stop,
             mode: Mode::Idle,
             blend_cycles,
@@ -144,11 +152,7 @@ impl Controller {
             a.begin_blend(blend);
         }
         if mode == Mode::Bilateral {
-            for (k, p) in self.pairs.iter().enumerate() {
-                self.pair_offset_rad[k] = p.gains.position_scale
-                    * self.axes[p.master].last_theta_rad()
-                    - self.axes[p.slave].last_theta_rad();
-            }
+            self.capture_pair_offsets(false);
         }
         if mode == Mode::FaultStop {
             self.stop_elapsed = 0;
@@ -157,6 +161,42 @@ impl Controller {
             self.identify.fill(None);
         }
         self.mode = mode;
+    }
+
+    /// Engage or release the clutch. Engaged: in bilateral mode every pair holds (the
+    /// slave stays where it is, the master moves freely under gravity compensation).
+    /// Released: the pairs resume from where master and slave are, keeping the offset
+    /// between them, so nothing jumps. Both blend like a mode change. Any mode (it acts
+    /// in bilateral). Real-time safe.
+    pub fn set_clutch(&mut self, engaged: bool) {
+        if engaged == self.clutch {
+            return;
+        }
+        self.clutch = engaged;
+        if self.mode == Mode::Bilateral {
+            for p in &self.pairs {
+                self.axes[p.master].begin_blend(self.blend_cycles);
+                self.axes[p.slave].begin_blend(self.blend_cycles);
+            }
+            if !engaged {
+                self.capture_pair_offsets(true);
+            }
+        }
+    }
+
+    /// Whether the clutch is engaged.
+    pub fn clutch(&self) -> bool {
+        self.clutch
+    }
+
+    /// Each pair's present position error becomes its offset: removed at the align rate,
+    /// or kept.
+    fn capture_pair_offsets(&mut self, kept: bool) {
+        for (k, p) in self.pairs.iter().enumerate() {
+            self.pair_offset_rad[k] = p.gains.position_scale * self.axes[p.master].last_theta_rad()
+                - self.axes[p.slave].last_theta_rad();
+            self.pair_offset_kept[k] = kept;
+        }
     }
 
     /// Start an identification motion: axis `axis` runs at `omega_rad_s` (ramped). Only in
@@ -246,12 +286,14 @@ impl Controller {
             out[i].estimate = self.axes[i].estimate(theta_rad[i], periods);
         }
         let mut accel = [None::<f64>; MAX_AXES];
-        if self.mode == Mode::Bilateral {
+        if self.mode == Mode::Bilateral && !self.clutch {
             let step = self.period_s;
             for (k, p) in self.pairs.iter().enumerate() {
                 let off = &mut self.pair_offset_rad[k];
-                let max = p.align_rate_rad_s * step;
-                *off -= off.clamp(-max, max);
+                if !self.pair_offset_kept[k] {
+                    let max = p.align_rate_rad_s * step;
+                    *off -= off.clamp(-max, max);
+                }
                 let mut m = out[p.master].estimate;
                 m.theta_rad -= *off / p.gains.position_scale;
                 let r = BilateralController { gains: p.gains }.update(&m, &out[p.slave].estimate);
@@ -284,7 +326,7 @@ mod tests {
     use super::*;
     use crate::model::{JointParams, NominalParams, ParameterVariation};
     use crate::observer::ObserverConfig;
-    use crate::sim::{Environment, Plant, PlantConfig};
+    use crate::sim::{Disturbance, Environment, Plant, PlantConfig};
 
     fn joint() -> JointParams {
         JointParams::paper_default().with_variation(ParameterVariation::paper_default())
@@ -460,6 +502,95 @@ mod tests {
         assert!(
             peak < 1.0,
             "current peak {peak} A: the alignment must not kick"
+        );
+    }
+
+    /// The clutch: engaged, the slave holds while a hand moves the master; released, the
+    /// pair resumes from there with the offset kept (nothing jumps), and the slave then
+    /// follows the master's further motion.
+    #[test]
+    fn the_clutch_holds_the_slave_and_release_keeps_the_offset() {
+        let mut rig = Rig::new([0.0, 0.0], &[pair()]);
+        let n = NominalParams::paper_default();
+        // A hand pushing the master forward with 15 mN*m (above stiction), or nothing.
+        let push = |on: bool| Environment {
+            disturbance: if on {
+                Disturbance::Periodic {
+                    amplitude_nm: -0.015,
+                    frequency_hz: 1e-9,
+                    phase_rad: std::f64::consts::FRAC_PI_2,
+                }
+            } else {
+                Disturbance::None
+            },
+            ..Environment::default()
+        };
+        let step = |rig: &mut Rig, pushed: bool| {
+            let theta: Vec<Option<f64>> =
+                rig.plants.iter().map(|p| Some(p.encoder_rad())).collect();
+            rig.ctl.step(&theta, &mut rig.out);
+            for (i, (p, o)) in rig.plants.iter_mut().zip(&rig.out).enumerate() {
+                let env = if i == 0 {
+                    push(pushed)
+                } else {
+                    Environment::default()
+                };
+                p.advance(o.current_a, 1e-3, &env, &n);
+            }
+        };
+        rig.ctl.set_mode(Mode::Bilateral);
+        for _ in 0..500 {
+            step(&mut rig, false);
+        }
+        // (Bilateral control has no position reference: the pair drifts under gravity,
+        // the neutrally stable drift of the paper's scheme, until the clutch holds it.)
+        rig.ctl.set_clutch(true);
+        assert!(rig.ctl.clutch());
+        for _ in 0..100 {
+            step(&mut rig, false);
+        }
+        let (m0, s0) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+        for _ in 0..300 {
+            step(&mut rig, true);
+        }
+        for _ in 0..200 {
+            step(&mut rig, false);
+        }
+        let (m1, s1) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+        assert!(m1 - m0 > 2.0, "the master moved freely: {} rad", m1 - m0);
+        assert!(
+            (s1 - s0).abs() < 0.05,
+            "the slave held: moved {} rad",
+            s1 - s0
+        );
+        rig.ctl.set_clutch(false);
+        let mut peak = 0.0_f64;
+        for _ in 0..300 {
+            step(&mut rig, false);
+            peak = peak.max(rig.out[1].current_a.abs());
+        }
+        let s2 = rig.plants[1].encoder_rad();
+        assert!(
+            (s2 - s1).abs() < 0.05,
+            "released: the slave kept its place, moved {} rad",
+            s2 - s1
+        );
+        assert!(peak < 0.5, "release must not kick the slave: {peak} A");
+        // Bilateral again with the offset kept: the master's next motion moves the slave.
+        let m2 = rig.plants[0].encoder_rad();
+        for _ in 0..300 {
+            step(&mut rig, true);
+        }
+        for _ in 0..500 {
+            step(&mut rig, false);
+        }
+        let (m3, s3) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+        assert!(m3 - m2 > 0.5, "the master moved {} rad", m3 - m2);
+        assert!(
+            ((s3 - s2) - (m3 - m2)).abs() < 0.05 * (m3 - m2) + 0.02,
+            "the slave follows by the same amount: master {} rad, slave {} rad",
+            m3 - m2,
+            s3 - s2
         );
     }
 

@@ -42,6 +42,13 @@ enum Request {
     /// Clear a latched fault (refused while its cause persists); the drives re-enable in
     /// idle with zero torque.
     ClearFault,
+    /// The clutch (a console's clutch pedal): `on` holds every bilateral pair (the slaves
+    /// stay, the masters move freely under gravity compensation) so the operator can
+    /// reposition the masters; `off` resumes with the new offset kept.
+    Clutch {
+        #[arg(value_enum)]
+        state: OnOff,
+    },
     /// Identification motion of one axis at a motor speed (identify mode), or `stop`.
     IdentifyVelocity {
         /// Axis name.
@@ -76,6 +83,12 @@ enum Request {
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
+enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
 enum ModeArg {
     Idle,
     Hold,
@@ -96,6 +109,10 @@ fn request_line(r: &Request) -> String {
         ),
         Request::Estop => "estop".into(),
         Request::ClearFault => "clear-fault".into(),
+        Request::Clutch { state } => match state {
+            OnOff::On => "clutch on".into(),
+            OnOff::Off => "clutch off".into(),
+        },
         Request::IdentifyVelocity { axis, speed } => format!("identify-velocity {axis} {speed}"),
         Request::DebugStall { ms } => format!("debug-stall {ms}"),
         Request::Completions { .. } | Request::Top { .. } => unreachable!("handled locally"),
@@ -241,6 +258,8 @@ mod tests {
         assert_eq!(line(&["status"]), "status");
         assert_eq!(line(&["mode", "bilateral"]), "mode bilateral");
         assert_eq!(line(&["clear-fault"]), "clear-fault");
+        assert_eq!(line(&["clutch", "on"]), "clutch on");
+        assert_eq!(line(&["clutch", "off"]), "clutch off");
         assert_eq!(
             line(&["identify-velocity", "master", "-40"]),
             "identify-velocity master -40"

@@ -5,7 +5,7 @@
 //! is enforced by the OS, and file permissions on the socket add a second gate.
 //!
 //! Requests: `status`, `stats`, `mode idle|hold|bilateral|identify`, `estop`,
-//! `clear-fault`, `identify-velocity AXIS RAD_PER_S|stop`. Replies start with `ok`,
+//! `clear-fault`, `clutch on|off`, `identify-velocity AXIS RAD_PER_S|stop`. Replies start with `ok`,
 //! `refused: <why>` or `error: <why>`; status and stats add lines after `ok`.
 
 use crate::rt::{Command, Mode};
@@ -43,6 +43,11 @@ pub fn parse_request(line: &str, axes: &[AxisCommandLimits]) -> Result<Request, 
         ["stats"] => Ok(Request::Stats),
         ["estop"] => Ok(Request::Command(Command::EStop)),
         ["clear-fault"] => Ok(Request::Command(Command::ClearFault)),
+        ["clutch", state] => match *state {
+            "on" => Ok(Request::Command(Command::Clutch(true))),
+            "off" => Ok(Request::Command(Command::Clutch(false))),
+            other => bad(&format!("unknown clutch state `{other}`; use on or off")),
+        },
         ["mode", m] => match *m {
             "idle" => Ok(Request::Command(Command::SetMode(Mode::Idle))),
             "hold" => Ok(Request::Command(Command::SetMode(Mode::Hold))),
@@ -79,7 +84,7 @@ pub fn parse_request(line: &str, axes: &[AxisCommandLimits]) -> Result<Request, 
         },
         [] => bad("empty request"),
         [w, ..] => bad(&format!(
-            "unknown request `{w}`; use status, stats, mode <idle|hold|bilateral|identify>, estop, clear-fault, identify-velocity <axis> <rad/s|stop>"
+            "unknown request `{w}`; use status, stats, mode <idle|hold|bilateral|identify>, estop, clear-fault, clutch <on|off>, identify-velocity <axis> <rad/s|stop>"
         )),
     }
 }
@@ -117,6 +122,14 @@ mod tests {
             }))
         );
         assert_eq!(
+            parse_request("clutch on", &axes()),
+            Ok(Request::Command(Command::Clutch(true)))
+        );
+        assert_eq!(
+            parse_request("clutch off", &axes()),
+            Ok(Request::Command(Command::Clutch(false)))
+        );
+        assert_eq!(
             parse_request("identify-velocity master stop", &axes()),
             Ok(Request::Command(Command::IdentifyVelocity {
                 axis: 0,
@@ -143,6 +156,10 @@ mod tests {
         );
         assert!(parse_request("identify-velocity master nan", &axes()).is_err());
         assert_eq!(parse_request("", &axes()).unwrap_err().0, "empty request");
+        assert_eq!(
+            parse_request("clutch maybe", &axes()).unwrap_err().0,
+            "unknown clutch state `maybe`; use on or off"
+        );
         // Commanded values stay inside the configured limits.
         assert_eq!(
             parse_request("identify-velocity master 1e308", &axes())

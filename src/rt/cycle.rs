@@ -28,6 +28,9 @@ pub enum Command {
     /// Emergency stop: latch ESTOP, safe stop, disable.
     EStop,
     ClearFault,
+    /// Engage (true) or release the clutch: in bilateral mode, while engaged, every pair
+    /// holds and the masters move freely; on release the pairs resume with the offset kept.
+    Clutch(bool),
     /// Identification motion of one axis (identify mode only); None stops it.
     IdentifyVelocity {
         axis: usize,
@@ -379,6 +382,11 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         &self.stats
     }
 
+    /// Whether the clutch is engaged.
+    pub fn clutch(&self) -> bool {
+        self.controller.clutch()
+    }
+
     pub fn mode(&self) -> Mode {
         self.controller.mode()
     }
@@ -495,6 +503,10 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 Ok(())
             }
             Command::ClearFault => self.clear_fault(),
+            Command::Clutch(engaged) => {
+                self.controller.set_clutch(engaged);
+                Ok(())
+            }
             Command::DebugStall { ms } => {
                 std::thread::sleep(std::time::Duration::from_millis(u64::from(ms)));
                 Ok(())

@@ -318,7 +318,7 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        assert_eq!(sim.interface, "can0", "the robot's interface");
+        assert_eq!(sim.interface, "vcan0", "a sim robot: the default interface");
         assert_eq!((sim.drives.len(), sim.arms.len()), (3, 1));
         assert!(sim
             .drives
