@@ -454,6 +454,92 @@ mod daemon_over_vcan {
         }
     }
 
+    /// The shipped 3-DOF master arm over vcan0: vcan-sim simulates the coupled arm behind
+    /// its three CiA 402 drives, the daemon holds it with the arm's g(q). Every joint stays
+    /// within 2 mrad over 3 s (ground truth from vcan-sim), and no fault latches.
+    #[test]
+    fn the_3dof_arm_holds_over_vcan() {
+        use rtobd::ipc::truth::TruthSubscriber;
+        let dir = std::env::temp_dir().join(format!("rtobd-vcan-arm-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let socket = dir.join("control.sock").display().to_string();
+        let p = format!("rtobd-vcan-arm-{}", std::process::id());
+        let root = env!("CARGO_MANIFEST_DIR");
+        let shipped = std::fs::read_to_string(format!("{root}/config/master-3dof.toml")).unwrap();
+        let edits = [
+            ("kind = \"sim\"\nsim-mode = \"paced\"\n".to_owned(), "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"\n".to_owned()),
+            ("urdf = \"urdf/master-3dof.urdf\"".to_owned(), format!("urdf = \"{root}/config/urdf/master-3dof.urdf\"")),
+            ("command-socket = \"/tmp/rtobd-master-3dof/control.sock\"".to_owned(), format!("command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\ncpu-affinity = [0]")),
+        ];
+        let mut cfg = shipped;
+        for (from, to) in &edits {
+            assert_eq!(cfg.matches(from.as_str()).count(), 1, "{from}");
+            cfg = cfg.replace(from.as_str(), to);
+        }
+        cfg += &format!(
+            "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
+             [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n"
+        );
+        let path = dir.join("arm.toml");
+        std::fs::write(&path, cfg).unwrap();
+        let sim = Sim::start(SIM_CLOCK, &path);
+        let rtobd =
+            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
+        let mut cmd = Process::new(rtobd);
+        cmd.arg("--config").arg(&path);
+        let t_start = Instant::now();
+        let mut d = Rtobd(ChildProcess::spawn(cmd, socket));
+        d.wait_for("mode idle -> hold", Duration::from_secs(60));
+        eprintln!(
+            "arm over vcan: hold after {:.1} s",
+            t_start.elapsed().as_secs_f64()
+        );
+        let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
+        let mut read = |for_s: f64| {
+            let end = Instant::now() + Duration::from_secs_f64(for_s);
+            let mut last = None;
+            while Instant::now() < end || last.is_none() {
+                truth.wait(Duration::from_millis(100));
+                if let Some(t) = truth.receive_latest() {
+                    if t.drives[..3].iter().all(|d| d.flags & 1 == 1) {
+                        last = Some(t);
+                    }
+                }
+                assert!(
+                    Instant::now() < end + Duration::from_secs(10),
+                    "no truth with 3 drives enabled"
+                );
+            }
+            last.unwrap()
+        };
+        // Let hold take over from the brakes, then watch 3 s of simulated time.
+        let start = read(1.0);
+        let end = read(3.0);
+        let status = d.ctl("status");
+        assert!(
+            status.contains("mode: hold") && status.contains("faults: none"),
+            "{status}"
+        );
+        let (t0, t1) = (start.drives[0].t_s, end.drives[0].t_s);
+        assert!(t1 - t0 > 1.0, "simulated time advanced {} s", t1 - t0);
+        for i in 0..3 {
+            let moved_link_rad = (end.drives[i].theta_rad - start.drives[i].theta_rad).abs() / 80.0;
+            assert!(
+                moved_link_rad < 2e-3,
+                "joint {i} moved {moved_link_rad} rad in {:.2} s of simulated time\n{status}",
+                t1 - t0
+            );
+        }
+        eprintln!(
+            "3-DOF arm over vcan: {:.2} s simulated, joints moved {:?} rad (link)",
+            t1 - t0,
+            (0..3)
+                .map(|i| (end.drives[i].theta_rad - start.drives[i].theta_rad).abs() / 80.0)
+                .collect::<Vec<_>>()
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn kill_9_of_the_daemon_makes_the_drives_drop_torque() {
         let (_sim, mut d) = Rtobd::start("kill");

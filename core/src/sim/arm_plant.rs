@@ -11,9 +11,8 @@
 //! Friction is kinetic with a `tanh` sign (no stiction state: the single-joint
 //! [`Plant`](super::Plant) models sticking; here the arm's coupling is the point).
 
-use crate::model::arm::{ArmModel, JointArray, MAX_ARM_JOINTS};
+use crate::model::arm::{ArmModel, JointArray, JointMatrix, MAX_ARM_JOINTS};
 use crate::model::{FrictionParams, MotorParams};
-use nalgebra::{SMatrix, SVector};
 
 /// The motor and gearbox at one joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,8 +63,45 @@ pub struct ArmPlant {
     locked: [bool; MAX_ARM_JOINTS],
 }
 
-type Vector = SVector<f64, MAX_ARM_JOINTS>;
-type Matrix = SMatrix<f64, MAX_ARM_JOINTS, MAX_ARM_JOINTS>;
+/// Solves `a x = b` for the leading `n` x `n` block of a symmetric positive definite `a`
+/// by Cholesky, in place (`b` becomes `x`; entries past `n` untouched). False when `a` is
+/// not positive definite. Hand-written for the fixed arrays: only the `n` joints of the
+/// arm are factored, with no allocation.
+fn cholesky_solve(a: &mut JointMatrix, b: &mut JointArray, n: usize) -> bool {
+    for j in 0..n {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j][j] = d;
+        for i in j + 1..n {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[k][i] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    true
+}
 
 impl ArmPlant {
     /// At rest at motor angles `theta_rad` (chain order).
@@ -126,11 +162,9 @@ impl ArmPlant {
     ) -> JointArray {
         let n = self.n();
         let model = &self.config.model;
-        let m = model.mass_matrix_kg_m2(q_rad);
-        let bias_c = model.coriolis_torques_nm(q_rad, qd_rad_s);
-        let bias_g = model.gravity_torques_nm(q_rad);
-        let mut a = Matrix::identity();
-        let mut b = Vector::zeros();
+        let mut a = model.mass_matrix_kg_m2(q_rad);
+        let bias = model.bias_torques_nm(q_rad, qd_rad_s);
+        let mut b = [0.0; MAX_ARM_JOINTS];
         for i in 0..n {
             let mo = &self.config.motors[i];
             let omega_motor = qd_rad_s[i] / mo.ratio;
@@ -139,28 +173,23 @@ impl ArmPlant {
                 - mo.friction
                     .torque_nm(omega_motor, self.config.friction_smoothing_rad_s)
                 - external_nm[i];
-            b[i] = mo.efficiency / mo.ratio * motor_nm - bias_c[i] - bias_g[i];
-            for j in 0..n {
-                a[(i, j)] = m[i][j];
-            }
-            a[(i, i)] += mo.efficiency * mo.motor.inertia_kg_m2 / (mo.ratio * mo.ratio);
+            b[i] = mo.efficiency / mo.ratio * motor_nm - bias[i];
+            a[i][i] += mo.efficiency * mo.motor.inertia_kg_m2 / (mo.ratio * mo.ratio);
         }
         // A locked joint does not accelerate; the others move with it held.
         for i in (0..n).filter(|&i| self.locked[i]) {
             for j in 0..n {
-                a[(i, j)] = 0.0;
-                a[(j, i)] = 0.0;
+                a[i][j] = 0.0;
+                a[j][i] = 0.0;
             }
-            a[(i, i)] = 1.0;
+            a[i][i] = 1.0;
             b[i] = 0.0;
         }
-        let x = a
-            .cholesky()
-            .map(|c| c.solve(&b))
-            .unwrap_or_else(Vector::zeros);
-        let mut out = [0.0; MAX_ARM_JOINTS];
-        out[..n].copy_from_slice(&x.as_slice()[..n]);
-        out
+        if cholesky_solve(&mut a, &mut b, n) {
+            b
+        } else {
+            [0.0; MAX_ARM_JOINTS]
+        }
     }
 
     /// Hold `current_a` and `external_nm` for `period_s`, integrate (RK4), return each

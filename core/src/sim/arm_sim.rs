@@ -15,13 +15,17 @@ use super::{ArmPlant, CoupledJointState};
 use crate::model::arm::MAX_ARM_JOINTS;
 
 /// RK4 substep of simulated arms, s. The stiffest part of an arm's equation is kinetic
-/// friction near zero speed (slope `F_c/smoothing` against the joint's inertia at the
-/// motor); with [`ARM_FRICTION_SMOOTHING_RAD_S`] and the paper's motor its time constant
-/// is above 1e-4 s, so 50 us keeps RK4 well inside its stability region.
-pub const ARM_SUBSTEP_S: f64 = 5e-5;
+/// friction near zero speed (slope `F_s/smoothing` against the joint's inertia at the
+/// motor): with [`ARM_FRICTION_SMOOTHING_RAD_S`], the paper's motor (F_s = 11 mN*m) and
+/// the smallest joint inertia of the shipped arms (2.05e-5 kg*m^2 at the motor) its time
+/// constant is 3.7e-4 s, so 250 us keeps RK4 inside its stability region (h/tau = 0.68).
+/// The step bounds vcan-sim's cost, which must stay well below real time even in the
+/// emulated VM (10-50x slower than this host).
+pub const ARM_SUBSTEP_S: f64 = 2.5e-4;
 
-/// `tanh` width of the kinetic friction sign in simulated arms, rad/s at the motor.
-pub const ARM_FRICTION_SMOOTHING_RAD_S: f64 = 0.05;
+/// `tanh` width of the kinetic friction sign in simulated arms, rad/s at the motor
+/// (0.0025 rad/s at the link behind an 80:1 gearbox).
+pub const ARM_FRICTION_SMOOTHING_RAD_S: f64 = 0.2;
 
 /// Why drives cannot form an arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]

@@ -33,6 +33,17 @@ impl ArmModel {
         self.rnea(q_rad, &zero, &zero, self.gravity_base_m_s2)
     }
 
+    /// The bias torques `C(q, q_dot)*q_dot + g(q)`, N*m, in one pass (what forward dynamics
+    /// needs besides M(q)).
+    pub fn bias_torques_nm(&self, q_rad: &JointArray, qd_rad_s: &JointArray) -> JointArray {
+        self.rnea(
+            q_rad,
+            qd_rad_s,
+            &[0.0; MAX_ARM_JOINTS],
+            self.gravity_base_m_s2,
+        )
+    }
+
     /// Coriolis and centrifugal torques C(q, q_dot)*q_dot, N*m.
     pub fn coriolis_torques_nm(&self, q_rad: &JointArray, qd_rad_s: &JointArray) -> JointArray {
         self.rnea(q_rad, qd_rad_s, &[0.0; MAX_ARM_JOINTS], Vector3::zeros())
