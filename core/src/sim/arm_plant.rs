@@ -67,6 +67,8 @@ pub struct ArmPlant {
 /// by Cholesky, in place (`b` becomes `x`; entries past `n` untouched). False when `a` is
 /// not positive definite. Hand-written for the fixed arrays: only the `n` joints of the
 /// arm are factored, with no allocation.
+// The triangular loops of a factorisation read clearest by index.
+#[allow(clippy::needless_range_loop)]
 fn cholesky_solve(a: &mut JointMatrix, b: &mut JointArray, n: usize) -> bool {
     for j in 0..n {
         let mut d = a[j][j];
@@ -178,9 +180,9 @@ impl ArmPlant {
         }
         // A locked joint does not accelerate; the others move with it held.
         for i in (0..n).filter(|&i| self.locked[i]) {
-            for j in 0..n {
-                a[i][j] = 0.0;
-                a[j][i] = 0.0;
+            a[i][..n].fill(0.0);
+            for row in a.iter_mut().take(n) {
+                row[i] = 0.0;
             }
             a[i][i] = 1.0;
             b[i] = 0.0;
