@@ -166,6 +166,7 @@ fn main() -> anyhow::Result<()> {
         eprintln!("vcan-sim: warning: {r}");
     }
     let mut last_print = 0u64;
+    let (mut behind_ticks, mut last_behind_note) = (0u64, 0u64);
     let mut send_errors = 0u64;
     while !STOP.load(Ordering::Relaxed) {
         let now = monotonic_now_ns();
@@ -252,6 +253,20 @@ fn main() -> anyhow::Result<()> {
         let now = monotonic_now_ns();
         if now > next + 100 * step_ns {
             next = now + step_ns; // far behind: skip, do not catch up in a burst
+        }
+        if now > next {
+            // Behind real time: the simulation costs more than the CPU has. At a real-time
+            // priority the loop would then never sleep and starve everything else on its
+            // CPU (kernel threads included: it froze the emulated VM once), so it gives
+            // up the CPU for one tick before going on, and says so once a second.
+            behind_ticks += 1;
+            if now >= last_behind_note + 1_000_000_000 {
+                last_behind_note = now;
+                eprintln!(
+                    "vcan-sim: warning: behind real time ({behind_ticks} late ticks so far); yielding one tick each"
+                );
+            }
+            std::thread::sleep(std::time::Duration::from_nanos(step_ns));
         }
     }
     eprintln!("vcan-sim: stopped ({send_errors} send errors)");
