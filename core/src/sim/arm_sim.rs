@@ -11,7 +11,7 @@
 //! two syncs (a watchdog trip) reaches the arm at the next sync.
 
 use super::drive::SimDrive;
-use super::{ArmPlant, CoupledJointState};
+use super::{ArmJointTruth, ArmPlant, CoupledJointState};
 use crate::model::arm::MAX_ARM_JOINTS;
 
 /// RK4 substep of simulated arms, s. The stiffest part of an arm's equation is kinetic
@@ -87,7 +87,10 @@ impl SimArm {
             members: all,
             synced_us: None,
         };
-        arm.write_states(drives, &[0.0; MAX_ARM_JOINTS], &[0.0; MAX_ARM_JOINTS]);
+        let truth = arm
+            .plant
+            .truth(&[0.0; MAX_ARM_JOINTS], &[0.0; MAX_ARM_JOINTS]);
+        arm.write_states(drives, &truth);
         Ok(arm)
     }
 
@@ -118,18 +121,17 @@ impl SimArm {
                 self.plant.set_locked(k, p.brake_engaged());
             }
         }
-        self.plant
+        let truth = self
+            .plant
             .advance(&current, &external, (now_us - last_us) as f64 * 1e-6);
-        self.write_states(drives, &current, &external);
+        self.write_states(drives, &truth);
     }
 
     fn write_states<D: SimDrive + ?Sized>(
         &self,
         drives: &mut [Box<D>],
-        current: &[f64; MAX_ARM_JOINTS],
-        external: &[f64; MAX_ARM_JOINTS],
+        truth: &[ArmJointTruth; MAX_ARM_JOINTS],
     ) {
-        let truth = self.plant.truth(current, external);
         for (k, &d) in self.members().iter().enumerate() {
             if let Some(p) = drives[d].sim_plant_mut() {
                 let t = &truth[k];
