@@ -66,12 +66,15 @@ name = "{arm_name}"
 urdf = "{urdf}"
 # Gravity in the URDF's base frame (z up): default [0.0, 0.0, -9.80665].
 gravity-m-s2 = [0.0, 0.0, -9.80665]
+# The RTOB subtracts the arm's M(q)q_ddot + C q_dot besides g(q), at the measured state;
+# its own inertia is then each joint's rotor-inertia-kg-m2 (the links are in the model).
+rtob-dynamics = true
 # Every revolute joint of the URDF's chain, with the axis that drives it; the URDF angle
 # is q = gear-ratio * motor angle + zero-offset-rad.
 joints = [
 '''
     for n in names:
-        s += f'    {{ urdf-joint = "{n}", axis = "{prefix}-{n}", zero-offset-rad = 0.0 }},\n'
+        s += f'    {{ urdf-joint = "{n}", axis = "{prefix}-{n}", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 2.0e-5 }},\n'
     s += ']\n'
     open(ROOT+"config/"+out, "w").write(s)
 gen("master-3dof.toml",

@@ -37,15 +37,25 @@ struct Rig {
     n: usize,
 }
 
-/// The 3-DOF master behind 80:1 gearboxes. `with_arm`: the controller knows the arm's
-/// g(q); otherwise its axes have no gravity model.
-fn rig(with_arm: bool, posture_rad: [f64; 3]) -> Rig {
+/// What the controller knows of the arm.
+#[derive(Clone, Copy, PartialEq)]
+enum Model {
+    /// Nothing: its axes have no gravity model.
+    None,
+    /// g(q).
+    Gravity,
+    /// g(q), and `M(q)q_ddot + C q_dot` in the RTOB.
+    Dynamics,
+}
+
+/// The 3-DOF master behind 80:1 gearboxes.
+fn rig(model: Model, posture_rad: [f64; 3]) -> Rig {
     rig_for(
         "master-3dof",
         &[RATIO; 3],
         EFFICIENCY,
         1e-3,
-        with_arm,
+        model,
         &posture_rad,
     )
 }
@@ -56,7 +66,7 @@ fn rig_for(
     ratios: &[f64],
     efficiency: f64,
     hold_damping_nm_s_per_rad: f64,
-    with_arm: bool,
+    model: Model,
     posture_rad: &[f64],
 ) -> Rig {
     let text = std::fs::read_to_string(
@@ -120,16 +130,20 @@ fn rig_for(
         stop_cycles: 100,
     };
     let mut ctl = Controller::new(&specs, &[], stop, 1);
-    if with_arm {
+    if model != Model::None {
         let joints: Vec<ArmJointAxis> = (0..n)
             .map(|axis| ArmJointAxis {
                 axis,
                 ratio: ratios[axis],
                 efficiency,
                 zero_offset_rad: 0.0,
+                rotor_inertia_kg_m2: motor.inertia_kg_m2,
             })
             .collect();
-        ctl = ctl.with_arms(&[ArmCoupling::new(arm.model, &joints).unwrap()]);
+        let coupling = ArmCoupling::new(arm.model, &joints)
+            .unwrap()
+            .with_rtob_dynamics(model == Model::Dynamics);
+        ctl = ctl.with_arms(&[coupling]);
     }
     ctl.set_mode(Mode::Hold);
     Rig { plant, ctl, n }
@@ -161,13 +175,13 @@ fn run(
 #[test]
 fn gravity_hold_with_the_arm_model_stops_the_arm_anywhere() {
     for posture in [[0.3, 0.5, 1.2], [-0.8, -0.6, 0.4], [1.0, 1.0, 1.8]] {
-        let mut held = rig(true, posture);
+        let mut held = rig(Model::Gravity, posture);
         let q0 = *held.plant.q_rad();
         run(&mut held, 3000, |_| [0.0; MAX_ARM_JOINTS], |_, _, _| {});
         let drift: f64 = (0..3)
             .map(|i| (held.plant.q_rad()[i] - q0[i]).abs())
             .fold(0.0, f64::max);
-        let mut unheld = rig(false, posture);
+        let mut unheld = rig(Model::None, posture);
         run(&mut unheld, 3000, |_| [0.0; MAX_ARM_JOINTS], |_, _, _| {});
         let fall: f64 = (0..3)
             .map(|i| (unheld.plant.q_rad()[i] - q0[i]).abs())
@@ -194,7 +208,7 @@ fn the_rtob_with_the_arm_model_reads_the_true_external_torque() {
         e
     };
     let posture = [0.4, 0.3, 1.0];
-    let mut with = rig(true, posture);
+    let mut with = rig(Model::Gravity, posture);
     let mut worst_with = [0.0_f64; 3];
     let mut gravity_at_rest = [0.0_f64; 3];
     run(&mut with, 1500, push, |k, out, truth| {
@@ -232,7 +246,7 @@ fn tip_wrench_case(
     force_n: [f64; 3],
     torque_nm: [f64; 3],
 ) -> (f64, f64) {
-    let mut rig = rig_for(stem, ratios, efficiency, 2e-3, true, posture);
+    let mut rig = rig_for(stem, ratios, efficiency, 2e-3, Model::Gravity, posture);
     let n = rig.n;
     let model = *rig.plant.config();
     let (f, m) = (Vector3::from(force_n), Vector3::from(torque_nm));
@@ -318,5 +332,69 @@ fn the_tip_force_comes_from_the_joint_rtobs() {
         rel_m < 0.05,
         "7-DOF tip torque off by {:.1} %",
         100.0 * rel_m
+    );
+}
+
+/// A hand swings every joint of the 3-DOF arm at once (1.3-1.9 Hz torques at the motors)
+/// while it is in hold: the links' inertia and their coupling (off-diagonal M(q), C q_dot)
+/// now load each motor. With `M(q)q_ddot + C q_dot` in the RTOB its error is what the
+/// 30 Hz filter's lag leaves (about w/g of the signal); with g(q) alone and a constant
+/// inertia, the RTOB reads the coupling as external torque.
+#[test]
+fn the_rtob_with_the_arm_dynamics_reads_the_external_torque_while_the_arm_swings() {
+    let amplitude_nm = [0.03, 0.05, 0.03];
+    let frequency_hz = [1.3, 1.9, 1.6];
+    let push = |k: usize| {
+        let t = k as f64 * PERIOD_S;
+        let mut e = [0.0; MAX_ARM_JOINTS];
+        for ((e, a), f) in e.iter_mut().zip(amplitude_nm).zip(frequency_hz) {
+            *e = a * (std::f64::consts::TAU * f * t).sin();
+        }
+        e
+    };
+    let rms_error = |model: Model| {
+        // Light hold damping, so that the hand really moves the arm.
+        let mut r = rig_for(
+            "master-3dof",
+            &[RATIO; 3],
+            EFFICIENCY,
+            2e-5,
+            model,
+            &[0.3, 0.6, 1.0],
+        );
+        let (mut sum2, mut signal2, mut swing, mut count) = ([0.0; 3], [0.0; 3], 0.0_f64, 0);
+        let q0 = *r.plant.q_rad();
+        run(&mut r, 4000, push, |k, out, truth| {
+            for (t, q) in truth.iter().zip(q0) {
+                swing = swing.max((RATIO * t.theta_rad - q).abs());
+            }
+            if k >= 1000 {
+                for i in 0..3 {
+                    sum2[i] += (out[i].estimate.rtob_nm - truth[i].external_nm).powi(2);
+                    signal2[i] += truth[i].external_nm.powi(2);
+                }
+                count += 1;
+            }
+        });
+        let rms = |v: [f64; 3]| v.map(|x| (x / f64::from(count)).sqrt());
+        (rms(sum2), rms(signal2), swing)
+    };
+    let (with, signal, swing) = rms_error(Model::Dynamics);
+    let (without, _, _) = rms_error(Model::Gravity);
+    eprintln!(
+        "RTOB error RMS per joint: with M(q)q_ddot + C q_dot {with:?} N*m, with g(q) alone {without:?} N*m (signal {signal:?} N*m; the arm swung up to {swing:.2} rad)"
+    );
+    for i in 0..3 {
+        let w = std::f64::consts::TAU * frequency_hz[i];
+        let lag = signal[i] * w / (w * w + (std::f64::consts::TAU * 30.0).powi(2)).sqrt();
+        assert!(
+            with[i] < 1.5 * lag + 2e-4,
+            "joint {i}: {} N*m RMS with the arm's dynamics, the filter lag alone is {lag}",
+            with[i]
+        );
+    }
+    assert!(
+        (0..3).any(|i| without[i] > 3.0 * with[i]),
+        "the dynamics should matter here: {without:?} vs {with:?}"
     );
 }

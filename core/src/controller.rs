@@ -6,7 +6,8 @@
 //! (motor side, N*m, in nominal-K_t units: the drive is asked for `K_tn*i_ref`) and the
 //! estimates. Everything is preallocated in [`Controller::new`].
 
-use crate::control::{ArmCoupling, BilateralController, BilateralGains};
+use crate::control::{ArmCoupling, ArmMotion, BilateralController, BilateralGains};
+use crate::model::arm::JointArray;
 use crate::observer::RtobModel;
 pub use crate::step::{exact_axis_spec, AxisLaw, AxisLoop, AxisOutput, AxisSpec};
 
@@ -81,6 +82,19 @@ pub struct Controller {
     step_periods: u32,
     /// Arms whose gravity g(q) replaces their axes' per-joint models.
     arms: Vec<ArmCoupling>,
+    /// Per arm, what its RTOB dynamics need from cycle to cycle.
+    arm_runtime: Vec<ArmRuntime>,
+}
+
+/// An arm's state between cycles (motor side, chain order).
+#[derive(Debug, Clone, Copy, Default)]
+struct ArmRuntime {
+    motion: ArmMotion,
+    /// g(q) at the previous cycle's angles, N*m.
+    gravity_prev_nm: JointArray,
+    /// `M(q)q_ddot + C q_dot` at the last known state, N*m (held while the state is
+    /// unknown: after a missing sample or an overrun).
+    inertial_nm: JointArray,
 }
 
 impl Controller {
@@ -107,12 +121,14 @@ impl Controller {
             period_s,
             step_periods: 1,
             arms: Vec::new(),
+            arm_runtime: Vec::new(),
         }
     }
 
     /// The same controller with `arms`: each cycle, each arm's g(q) at its axes' angles
-    /// replaces those axes' gravity models in the RTOB and in gravity hold. Every joint's
-    /// axis must exist.
+    /// replaces those axes' gravity models in the RTOB and in gravity hold; an arm with
+    /// [`ArmCoupling::rtob_dynamics`] also gives its axes' RTOBs `M(q)q_ddot + C q_dot`,
+    /// and their RTOB inertia becomes the rotor's. Every joint's axis must exist.
     pub fn with_arms(mut self, arms: &[ArmCoupling]) -> Self {
         for arm in arms {
             for j in arm.joint_axes() {
@@ -125,7 +141,29 @@ impl Controller {
             }
         }
         self.arms = arms.to_vec();
+        self.arm_runtime = vec![ArmRuntime::default(); arms.len()];
+        for i in 0..self.axes.len() {
+            let model = self.axes[i].spec().rtob_model;
+            let arm_model = self.arm_rtob_model(i, model);
+            if arm_model != model {
+                self.axes[i].set_rtob_model(arm_model);
+            }
+        }
         self
+    }
+
+    /// The RTOB model axis `axis` runs: `model`, with the rotor's inertia in place of the
+    /// effective one on the joint of an arm with RTOB dynamics (the arm model carries
+    /// the links' inertia).
+    fn arm_rtob_model(&self, axis: usize, model: RtobModel) -> RtobModel {
+        self.arms
+            .iter()
+            .filter(|arm| arm.rtob_dynamics)
+            .find_map(|arm| arm.drives_axis(axis))
+            .map_or(model, |j| RtobModel {
+                inertia_kg_m2: j.rotor_inertia_kg_m2,
+                ..model
+            })
     }
 
     pub fn mode(&self) -> Mode {
@@ -218,10 +256,11 @@ impl Controller {
     /// Give axis `axis`'s RTOB a new model (calibration verification); the RTOB restarts,
     /// velocity and DOB run on. Real-time safe.
     pub fn set_rtob_model(&mut self, axis: usize, model: RtobModel) -> bool {
-        let Some(a) = self.axes.get_mut(axis) else {
+        if axis >= self.axes.len() {
             return false;
-        };
-        a.set_rtob_model(model);
+        }
+        let model = self.arm_rtob_model(axis, model);
+        self.axes[axis].set_rtob_model(model);
         true
     }
 
@@ -269,15 +308,39 @@ impl Controller {
     pub fn step(&mut self, theta_rad: &[Option<f64>], out: &mut [AxisOutput]) {
         let n = self.axes.len().min(theta_rad.len()).min(out.len());
         let periods = std::mem::replace(&mut self.step_periods, 1);
-        for arm in &self.arms {
+        for (arm, run) in self.arms.iter().zip(&mut self.arm_runtime) {
             let axes = &self.axes;
-            let gravity = arm.gravity_motor_nm(|a| {
+            let theta = |a: usize| {
                 theta_rad
                     .get(a)
                     .copied()
                     .flatten()
                     .unwrap_or_else(|| axes[a].last_theta_rad())
-            });
+            };
+            let gravity = arm.gravity_motor_nm(theta);
+            if arm.rtob_dynamics {
+                let all_fresh = periods == 1
+                    && arm
+                        .joint_axes()
+                        .iter()
+                        .all(|j| matches!(theta_rad.get(j.axis), Some(Some(_))));
+                let q = arm.urdf_angles_rad(theta);
+                if let Some(s) = run.motion.update(all_fresh.then_some(&q), self.period_s) {
+                    let total = arm.model_motor_nm(&s.q_rad, &s.qd_rad_s, &s.qdd_rad_s2);
+                    for ((i, t), g) in run
+                        .inertial_nm
+                        .iter_mut()
+                        .zip(total)
+                        .zip(run.gravity_prev_nm)
+                    {
+                        *i = t - g;
+                    }
+                }
+                for (j, i) in arm.joint_axes().iter().zip(run.inertial_nm) {
+                    self.axes[j.axis].set_arm_inertial(i);
+                }
+            }
+            run.gravity_prev_nm = gravity;
             for (j, g) in arm.joint_axes().iter().zip(gravity) {
                 self.axes[j.axis].set_arm_gravity(g);
             }

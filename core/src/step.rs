@@ -127,6 +127,9 @@ pub struct AxisLoop {
     arm_gravity_nm: Option<f64>,
     /// The arm's gravity at the last fresh sample (the RTOB's time alignment).
     arm_gravity_at_sample_nm: Option<f64>,
+    /// The arm's inertia and Coriolis torque at this motor at the previous sample
+    /// instant, N*m (an arm with RTOB dynamics): the RTOB subtracts it with the gravity.
+    arm_inertial_nm: Option<f64>,
 }
 
 impl AxisLoop {
@@ -152,6 +155,7 @@ impl AxisLoop {
             blend_cycles: 0,
             arm_gravity_nm: None,
             arm_gravity_at_sample_nm: None,
+            arm_inertial_nm: None,
         }
     }
 
@@ -160,6 +164,13 @@ impl AxisLoop {
     /// RTOB and by gravity hold. Real-time safe.
     pub fn set_arm_gravity(&mut self, gravity_motor_nm: f64) {
         self.arm_gravity_nm = Some(gravity_motor_nm);
+    }
+
+    /// The arm's `M(q)q_ddot + C q_dot` at this axis's motor at the previous sample
+    /// instant, N*m: the RTOB subtracts it with the arm's gravity (whose time alignment
+    /// it shares). Real-time safe.
+    pub fn set_arm_inertial(&mut self, inertial_motor_nm: f64) {
+        self.arm_inertial_nm = Some(inertial_motor_nm);
     }
 
     pub fn spec(&self) -> &AxisSpec {
@@ -242,9 +253,10 @@ impl AxisLoop {
             self.current_sum = 0.0;
             self.feedforward_sum = 0.0;
             self.last_theta_rad = theta;
+            let inertial = self.arm_inertial_nm.unwrap_or(0.0);
             let gravity = self
                 .arm_gravity_nm
-                .map(|now| (self.arm_gravity_at_sample_nm.unwrap_or(now), now));
+                .map(|now| (self.arm_gravity_at_sample_nm.unwrap_or(now) + inertial, now));
             self.arm_gravity_at_sample_nm = self.arm_gravity_nm;
             self.last_estimate =
                 self.estimator

@@ -87,6 +87,11 @@ impl SimBus {
         self.arms.get(index)
     }
 
+    /// Arm `index`, to change its environment (a tip wall).
+    pub fn arm_mut(&mut self, index: usize) -> Option<&mut SimArm> {
+        self.arms.get_mut(index)
+    }
+
     fn sync_arms(&mut self, now_us: u64) {
         for arm in &mut self.arms {
             arm.sync(now_us, &mut self.drives);

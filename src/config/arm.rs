@@ -10,7 +10,7 @@
 //! as for the single-joint model (eq. 12).
 
 use super::axis::AxisSettings;
-use super::check::{finite, join, name, num, required, Result};
+use super::check::{finite, join, name, num, positive, required, Result};
 use super::raw::RawArm;
 use super::{Config, ConfigError};
 use crate::urdf::{arm_from_urdf, UrdfArm};
@@ -28,6 +28,8 @@ pub struct ArmJointSettings {
     pub axis: usize,
     /// URDF angle at motor angle 0, rad (link side).
     pub zero_offset_rad: f64,
+    /// Rotor inertia, motor side, kg*m^2 (required with `rtob-dynamics`).
+    pub rotor_inertia_kg_m2: Option<f64>,
 }
 
 /// One `[[arm]]`, validated.
@@ -37,6 +39,9 @@ pub struct ArmSettings {
     /// As written (relative to the configuration file's directory unless absolute).
     pub urdf: PathBuf,
     pub gravity_base_m_s2: [f64; 3],
+    /// The RTOB subtracts the arm's `M(q)q_ddot + C q_dot` too, and its own inertia is
+    /// each joint's rotor inertia.
+    pub rtob_dynamics: bool,
     /// In the file's order until the URDF is loaded, then in the chain's order.
     pub joints: Vec<ArmJointSettings>,
     /// The URDF's arm, once loaded.
@@ -84,6 +89,7 @@ pub fn arm(
             [*x, *y, *z]
         }
     };
+    let rtob_dynamics = raw.rtob_dynamics.unwrap_or(false);
     let raw_joints = required(
         &k("joints"),
         raw.joints.as_ref(),
@@ -141,16 +147,42 @@ pub fn arm(
                 "give the URDF angle at motor angle 0",
             )?,
         };
+        let rotor_inertia_kg_m2 = match raw_joint.rotor_inertia_kg_m2 {
+            None if rtob_dynamics => {
+                return Err(ConfigError::new(
+                    jk("rotor-inertia-kg-m2"),
+                    format!("is missing; {prefix}.rtob-dynamics = true needs each joint's rotor inertia (motor side, from the motor's datasheet), e.g. rotor-inertia-kg-m2 = 2.0e-5, or set rtob-dynamics = false"),
+                ))
+            }
+            None => None,
+            Some(v) => Some(positive(
+                &jk("rotor-inertia-kg-m2"),
+                v,
+                "kg*m^2",
+                "give the rotor inertia at the motor, e.g. 2.0e-5",
+            )?),
+        };
+        if let Some(rotor) = rotor_inertia_kg_m2 {
+            let effective = axes[axis].rtob_model().inertia_kg_m2;
+            if rtob_dynamics && rotor > effective {
+                return Err(ConfigError::new(
+                    jk("rotor-inertia-kg-m2"),
+                    format!("= {} kg*m^2 is more than axis {axis_name:?}'s whole identified inertia {} kg*m^2 (rotor plus links); give the rotor's alone", num(rotor), num(effective)),
+                ));
+            }
+        }
         joints.push(ArmJointSettings {
             urdf_joint,
             axis,
             zero_offset_rad,
+            rotor_inertia_kg_m2,
         });
     }
     Ok(ArmSettings {
         name: arm_name,
         urdf,
         gravity_base_m_s2,
+        rtob_dynamics,
         joints,
         loaded: None,
     })

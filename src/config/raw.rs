@@ -355,6 +355,7 @@ pub struct RawArm {
     pub name: Option<String>,
     pub urdf: Option<PathBuf>,
     pub gravity_m_s2: Option<Vec<f64>>,
+    pub rtob_dynamics: Option<bool>,
     pub joints: Option<Vec<RawArmJoint>>,
 }
 
@@ -365,4 +366,5 @@ pub struct RawArmJoint {
     pub urdf_joint: Option<String>,
     pub axis: Option<String>,
     pub zero_offset_rad: Option<f64>,
+    pub rotor_inertia_kg_m2: Option<f64>,
 }

@@ -67,7 +67,7 @@ fn mapping_mistakes_name_the_key() {
     let e = error(
         "unmapped",
         &[(
-            "    { urdf-joint = \"elbow\", axis = \"m-elbow\", zero-offset-rad = 0.0 },\n",
+            "    { urdf-joint = \"elbow\", axis = \"m-elbow\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 2.0e-5 },\n",
             "",
         )],
     );
@@ -158,6 +158,64 @@ fn mapping_mistakes_name_the_key() {
         e.message.contains("its simulated link is the URDF's"),
         "{e}"
     );
+}
+
+/// `rtob-dynamics` needs each joint's rotor inertia, and no more than the axis's whole
+/// identified inertia; the shipped arms turn it on and the RTOB then runs on the rotor's.
+#[test]
+fn rtob_dynamics_needs_the_rotor_inertias() {
+    let e = error(
+        "no-rotor",
+        &[(
+            "axis = \"m-shoulder\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 2.0e-5",
+            "axis = \"m-shoulder\", zero-offset-rad = 0.0",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].joints[1].rotor-inertia-kg-m2");
+    assert!(e.message.contains("rtob-dynamics = true needs"), "{e}");
+
+    let e = error(
+        "big-rotor",
+        &[(
+            "axis = \"m-elbow\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 2.0e-5",
+            "axis = \"m-elbow\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 1.0e-3",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].joints[2].rotor-inertia-kg-m2");
+    assert!(e.message.contains("more than axis \"m-elbow\""), "{e}");
+
+    let e = error(
+        "zero-rotor",
+        &[(
+            "axis = \"m-elbow\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 2.0e-5",
+            "axis = \"m-elbow\", zero-offset-rad = 0.0, rotor-inertia-kg-m2 = 0.0",
+        )],
+    );
+    assert_eq!(e.path, "arm[0].joints[2].rotor-inertia-kg-m2");
+
+    // Without it, gravity only, and no rotor inertia needed.
+    let c = load_edited(
+        "gravity-only",
+        &[
+            ("rtob-dynamics = true", "rtob-dynamics = false"),
+            (
+                ", rotor-inertia-kg-m2 = 2.0e-5 },\n    { urdf-joint = \"shoulder\"",
+                " },\n    { urdf-joint = \"shoulder\"",
+            ),
+        ],
+    )
+    .unwrap();
+    assert!(!c.arms[0].rtob_dynamics);
+    assert_eq!(c.arms[0].joints[0].rotor_inertia_kg_m2, None);
+    assert!(!cycle_parts(&c).unwrap().arms[0].rtob_dynamics);
+
+    let c = Config::load(shipped("master-3dof.toml")).unwrap();
+    let parts = cycle_parts(&c).unwrap();
+    assert!(parts.arms[0].rtob_dynamics);
+    assert!(parts.arms[0]
+        .joint_axes()
+        .iter()
+        .all(|j| j.rotor_inertia_kg_m2 == 2.0e-5));
 }
 
 #[test]

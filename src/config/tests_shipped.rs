@@ -19,7 +19,7 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 24] = [
+const ALTERNATIVES: [&str; 26] = [
     "ipc.event-service",
     "bus.data-bitrate",
     "axis.mit-reply-id",
@@ -44,6 +44,8 @@ const ALTERNATIVES: [&str; 24] = [
     "arm.joints.urdf-joint",
     "arm.joints.axis",
     "arm.joints.zero-offset-rad",
+    "arm.rtob-dynamics",
+    "arm.joints.rotor-inertia-kg-m2",
 ];
 
 /// Dotted paths (no indices) of every non-table value in a document.

@@ -186,12 +186,15 @@ pub fn arm_couplings(cfg: &Config) -> Result<Vec<ArmCoupling>, SetupError> {
                         ratio: axis.gearbox.ratio,
                         efficiency: axis.gearbox.efficiency,
                         zero_offset_rad: j.zero_offset_rad,
+                        rotor_inertia_kg_m2: j.rotor_inertia_kg_m2.unwrap_or(0.0),
                     }
                 })
                 .collect();
-            ArmCoupling::new(loaded.urdf.model, &joints).ok_or_else(|| {
-                SetupError(format!("arm `{}`: joints and URDF chain differ", arm.name))
-            })
+            ArmCoupling::new(loaded.urdf.model, &joints)
+                .map(|c| c.with_rtob_dynamics(arm.rtob_dynamics))
+                .ok_or_else(|| {
+                    SetupError(format!("arm `{}`: joints and URDF chain differ", arm.name))
+                })
         })
         .collect()
 }

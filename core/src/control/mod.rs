@@ -12,7 +12,7 @@ mod gravity_hold;
 mod motion;
 
 pub use acceleration::{AccelerationController, CurrentCommand, FrictionFeedforward};
-pub use arm::{ArmCoupling, ArmJointAxis};
+pub use arm::{ArmCoupling, ArmJointAxis, ArmMotion, ArmState};
 pub use bilateral::{BilateralController, BilateralGains, BilateralOutput, SideGains};
 pub use gravity_hold::GravityHold;
 pub use motion::{PdAcceleration, VelocityAcceleration};

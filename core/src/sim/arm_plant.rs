@@ -7,12 +7,16 @@
 //!
 //! which is the single-joint eq. 21 (`J_eff = J_m + r^2*J_L/eta`, eq. 20) multiplied by
 //! `eta/r`, with the link's inertia and gravity replaced by the arm's. `tau_ext` is the
-//! external load torque at each motor (load convention, as [`Truth`](super::Truth)'s).
+//! external load torque at each motor (load convention, as [`Truth`](super::Truth)'s);
+//! a [`TipWall`] adds the generalised force `J_v(q)^T F` of its contact force `F` at the
+//! tool tip.
 //! Friction is kinetic with a `tanh` sign (no stiction state: the single-joint
 //! [`Plant`](super::Plant) models sticking; here the arm's coupling is the point).
 
+use super::TipWall;
 use crate::model::arm::{ArmModel, JointArray, JointMatrix, MAX_ARM_JOINTS};
 use crate::model::{FrictionParams, MotorParams};
+use nalgebra::Vector3;
 
 /// The motor and gearbox at one joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,8 +52,11 @@ pub struct ArmJointTruth {
     /// The arm's gravity at this motor, `(r/eta)*g_i(q)`, N*m.
     pub gravity_nm: f64,
     pub friction_nm: f64,
-    /// The external load torque that acted, N*m.
+    /// The external load torque that acted, N*m (the joint's own environment plus the
+    /// tip contact's share).
     pub external_nm: f64,
+    /// The tip contact's share of `external_nm`, `-(r/eta)*(J_v^T F)_i`, N*m.
+    pub tip_contact_nm: f64,
 }
 
 /// The simulated arm. Real-time safe: fixed-size state, no allocation.
@@ -61,6 +68,7 @@ pub struct ArmPlant {
     t_s: f64,
     /// Joints held by their brakes: no motion, the rest of the chain moves around them.
     locked: [bool; MAX_ARM_JOINTS],
+    tip_wall: Option<TipWall>,
 }
 
 /// Solves `a x = b` for the leading `n` x `n` block of a symmetric positive definite `a`
@@ -123,7 +131,49 @@ impl ArmPlant {
             qd_rad_s: [0.0; MAX_ARM_JOINTS],
             t_s: 0.0,
             locked: [false; MAX_ARM_JOINTS],
+            tip_wall: None,
         }
+    }
+
+    /// Put a wall in the tool tip's way (or take it away).
+    pub fn set_tip_wall(&mut self, wall: Option<TipWall>) {
+        self.tip_wall = wall;
+    }
+
+    pub fn tip_wall(&self) -> Option<&TipWall> {
+        self.tip_wall.as_ref()
+    }
+
+    /// The tip wall's force on the tool at state `(q, q_dot)`, base frame, N, and the
+    /// URDF joint torques it causes, `J_v^T F` (zero without a wall or contact).
+    fn tip_contact(&self, q_rad: &JointArray, qd_rad_s: &JointArray) -> (Vector3<f64>, JointArray) {
+        let mut tau = [0.0; MAX_ARM_JOINTS];
+        let Some(wall) = &self.tip_wall else {
+            return (Vector3::zeros(), tau);
+        };
+        let model = &self.config.model;
+        let tip = model.tool_pose(q_rad).origin_m;
+        if wall.depth_m(&tip) <= 0.0 {
+            return (Vector3::zeros(), tau);
+        }
+        let j = model.tool_jacobian(q_rad);
+        let n = self.n();
+        let mut v = Vector3::zeros();
+        for (i, qd) in qd_rad_s.iter().enumerate().take(n) {
+            v += j.fixed_view::<3, 1>(0, i) * *qd;
+        }
+        let f = wall.force_n(&tip, &v);
+        for (i, t) in tau.iter_mut().enumerate().take(n) {
+            *t = j.fixed_view::<3, 1>(0, i).dot(&f);
+        }
+        (f, tau)
+    }
+
+    /// The force the tip wall applies to the tool now, base frame, N (the true contact
+    /// force a tip-force estimate is judged against).
+    pub fn tip_force_base_n(&self) -> [f64; 3] {
+        let (f, _) = self.tip_contact(&self.q_rad, &self.qd_rad_s);
+        [f[0], f[1], f[2]]
     }
 
     /// Lock joint `i` (its brake engaged: it stops at once and stays) or release it.
@@ -166,6 +216,7 @@ impl ArmPlant {
         let model = &self.config.model;
         let mut a = model.mass_matrix_kg_m2(q_rad);
         let bias = model.bias_torques_nm(q_rad, qd_rad_s);
+        let (_, contact) = self.tip_contact(q_rad, qd_rad_s);
         let mut b = [0.0; MAX_ARM_JOINTS];
         for i in 0..n {
             let mo = &self.config.motors[i];
@@ -175,7 +226,7 @@ impl ArmPlant {
                 - mo.friction
                     .torque_nm(omega_motor, self.config.friction_smoothing_rad_s)
                 - external_nm[i];
-            b[i] = mo.efficiency / mo.ratio * motor_nm - bias[i];
+            b[i] = mo.efficiency / mo.ratio * motor_nm - bias[i] + contact[i];
             a[i][i] += mo.efficiency * mo.motor.inertia_kg_m2 / (mo.ratio * mo.ratio);
         }
         // A locked joint does not accelerate; the others move with it held.
@@ -240,10 +291,12 @@ impl ArmPlant {
     ) -> [ArmJointTruth; MAX_ARM_JOINTS] {
         let accel = self.acceleration(&self.q_rad, &self.qd_rad_s, current_a, external_nm);
         let g = self.config.model.gravity_torques_nm(&self.q_rad);
+        let (_, contact) = self.tip_contact(&self.q_rad, &self.qd_rad_s);
         let mut out = [ArmJointTruth::default(); MAX_ARM_JOINTS];
         for (i, t) in out.iter_mut().enumerate().take(self.n()) {
             let mo = &self.config.motors[i];
             let omega = self.qd_rad_s[i] / mo.ratio;
+            let tip_contact_nm = -mo.ratio / mo.efficiency * contact[i];
             *t = ArmJointTruth {
                 theta_rad: (self.q_rad[i] - mo.zero_offset_rad) / mo.ratio,
                 omega_rad_s: omega,
@@ -252,7 +305,8 @@ impl ArmPlant {
                 friction_nm: mo
                     .friction
                     .torque_nm(omega, self.config.friction_smoothing_rad_s),
-                external_nm: external_nm[i],
+                external_nm: external_nm[i] + tip_contact_nm,
+                tip_contact_nm,
             };
         }
         out
@@ -357,6 +411,51 @@ mod tests {
         let drift = (p.energy_j() - e0).abs();
         assert!(travelled > 0.5, "the arm fell: {travelled} rad");
         assert!(drift < 1e-7, "energy {e0} J drifted by {drift} J in 2 s");
+    }
+
+    /// Released onto an undamped wall below the tip, the arm bounces on it: the energy of
+    /// links, rotors and the wall's spring, `E + k*depth^2/2`, stays what it was, which
+    /// holds only if the contact acts on the joints as exactly `J_v^T F` (its power is
+    /// `F . v_tip`); the truth reports that torque at the motors.
+    #[test]
+    fn bouncing_on_an_undamped_tip_wall_conserves_energy() {
+        let mut p = plant(FrictionParams::NONE, 1.0);
+        let zero = [0.0; MAX_ARM_JOINTS];
+        let tip0 = p.config().model.tool_pose(p.q_rad()).origin_m;
+        let k = 3000.0;
+        let wall = TipWall::new([0.0, 0.0, tip0[2] - 0.02], [0.0, 0.0, 1.0], k, 0.0).unwrap();
+        p.set_tip_wall(Some(wall));
+        let energy = |p: &ArmPlant| {
+            let tip = p.config().model.tool_pose(p.q_rad()).origin_m;
+            p.energy_j() + 0.5 * k * wall.depth_m(&tip).max(0.0).powi(2)
+        };
+        let e0 = energy(&p);
+        let (mut deepest, mut peak_force, mut drift) = (0.0_f64, 0.0_f64, 0.0_f64);
+        for _ in 0..3000 {
+            let truth = p.advance(&zero, &zero, 1e-3);
+            let tip = p.config().model.tool_pose(p.q_rad()).origin_m;
+            deepest = deepest.max(wall.depth_m(&tip));
+            let f = p.tip_force_base_n();
+            peak_force = peak_force.max(f[2]);
+            assert_eq!([f[0], f[1]], [0.0, 0.0]);
+            // The truth's contact torques are the force through the Jacobian, at the motor.
+            let j = p.config().model.tool_jacobian(p.q_rad());
+            for (i, t) in truth.iter().enumerate().take(3) {
+                let expect = -j[(2, i)] * f[2] / 20.0;
+                assert!((t.tip_contact_nm - expect).abs() < 1e-12 * (1.0 + expect.abs()));
+                assert_eq!(t.external_nm, t.tip_contact_nm);
+            }
+            drift = drift.max((energy(&p) - e0).abs());
+        }
+        eprintln!("deepest {deepest} m, peak force {peak_force} N, energy drift {drift} J");
+        assert!(
+            deepest > 1e-3 && peak_force > 3.0,
+            "the tip reached the wall"
+        );
+        assert!(
+            drift < 1e-6 * e0.abs().max(1.0),
+            "energy {e0} J drifted by {drift} J"
+        );
     }
 
     /// The motors' gravity torque `(r/eta)*g(q)`, commanded as current, holds the arm

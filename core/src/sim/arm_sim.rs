@@ -98,6 +98,11 @@ impl SimArm {
         &self.plant
     }
 
+    /// Put a wall in the tool tip's way, or take it away (from the next sync on).
+    pub fn set_tip_wall(&mut self, wall: Option<super::TipWall>) {
+        self.plant.set_tip_wall(wall);
+    }
+
     fn members(&self) -> &[usize] {
         &self.members[..self.plant.config().model.joint_count()]
     }
@@ -141,6 +146,7 @@ impl SimArm {
                     accel_rad_s2: t.accel_rad_s2,
                     gravity_nm: t.gravity_nm,
                     friction_nm: t.friction_nm,
+                    tip_contact_nm: t.tip_contact_nm,
                 });
             }
         }

@@ -120,11 +120,14 @@ pub struct EnvironmentTorques {
     pub disturbance_nm: f64,
     pub wall_nm: f64,
     pub hand_nm: f64,
+    /// A simulated arm's tip contact ([`TipWall`](super::TipWall)), this joint's share
+    /// (0 on joints outside an arm).
+    pub tip_contact_nm: f64,
 }
 
 impl EnvironmentTorques {
     pub fn total_nm(&self) -> f64 {
-        self.disturbance_nm + self.wall_nm + self.hand_nm
+        self.disturbance_nm + self.wall_nm + self.hand_nm + self.tip_contact_nm
     }
 }
 
@@ -148,6 +151,7 @@ impl Environment {
             hand_nm: self
                 .hand
                 .map_or(0.0, |h| reflect * h.torque_load_nm(t_s, theta_l, omega_l)),
+            tip_contact_nm: 0.0,
         }
     }
 }

@@ -17,6 +17,7 @@ pub mod drive;
 mod environment;
 mod plant;
 mod rng;
+mod tip_wall;
 
 pub use arm_plant::{ArmJointTruth, ArmMotor, ArmPlant, ArmPlantConfig};
 pub use arm_sim::{SimArm, SimArmError, ARM_FRICTION_SMOOTHING_RAD_S, ARM_SUBSTEP_S};
@@ -40,3 +41,4 @@ pub enum SimBusMode {
 pub use environment::{Disturbance, Environment, EnvironmentTorques, Hand, Wall};
 pub use plant::{CoupledJointState, Plant, PlantConfig, Truth};
 pub use rng::Rng;
+pub use tip_wall::TipWall;

@@ -83,6 +83,8 @@ pub struct CoupledJointState {
     /// The arm's gravity at this motor, N*m.
     pub gravity_nm: f64,
     pub friction_nm: f64,
+    /// The arm's tip contact at this motor, load convention, N*m.
+    pub tip_contact_nm: f64,
 }
 
 /// A simulated joint. Deterministic for a given [`PlantConfig::seed`].
@@ -211,8 +213,9 @@ impl Plant {
             self.state.current = drive_a;
             self.t_s += period_s;
             let j = &self.config.joint;
-            let environment = env.torques(j, self.t_s, c.theta_rad, c.omega_rad_s);
+            let mut environment = env.torques(j, self.t_s, c.theta_rad, c.omega_rad_s);
             self.environment_nm = environment.total_nm();
+            environment.tip_contact_nm = c.tip_contact_nm;
             return Truth {
                 t_s: self.t_s,
                 theta_rad: c.theta_rad,
