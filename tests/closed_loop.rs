@@ -193,6 +193,7 @@ fn bilateral_contact_with_stiction_is_bounded_by_breakaway() {
 fn run_contact(viscous_only: bool) -> rtobd::experiment::PairTrace {
     let mut s = Case::new(1000.0, 30.0, None, 3.0).scenario();
     s.master.environment.hand = Some(Hand {
+        start_s: 0.0,
         amplitude_rad: 0.0,
         frequency_hz: 0.0,
         offset_rad: 0.25,
@@ -368,6 +369,7 @@ fn gravity_hold_stops_anywhere() {
     let mut cfg = PlantConfig::new(joint);
     cfg.initial_theta_rad = 0.2 / joint.gearbox.ratio;
     let push = Hand {
+        start_s: 0.0,
         amplitude_rad: 0.0,
         frequency_hz: 0.0,
         offset_rad: 0.5,

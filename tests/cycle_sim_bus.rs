@@ -17,6 +17,7 @@ fn joint() -> JointParams {
 /// Two drives, a bilateral pair; an operator's hand moves the master.
 fn rig() -> Rig {
     let hand = Hand {
+        start_s: 0.0,
         amplitude_rad: 0.2,
         frequency_hz: 0.5,
         offset_rad: 0.0,

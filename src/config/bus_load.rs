@@ -3,9 +3,11 @@
 use super::axis::AxisSettings;
 use super::check::{num, Result};
 use super::daemon::BusSettings;
+use super::raw::BusKind;
 use super::ConfigError;
 use crate::bus::{BusLoad, BusLoadError, FrameFormat, LoadVerdict};
 use crate::drive::ProtocolKind;
+use crate::sim::SimBusMode;
 
 /// Frames (format, data bytes) sent or received on the bus in one cycle.
 ///
@@ -28,6 +30,10 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
 }
 
 /// Load at the nominal bitrate; refuse above 100 %, warn above `bus.bus-load-warn`.
+///
+/// A lockstep simulation (`kind = "sim"`, `sim-mode = "lockstep"`) has no bit timing: its
+/// frames take no time, so more than a bus carries runs there (the arm experiments drive
+/// 14 CiA 402 axes at 1 kHz); it is a warning, saying that a real bus would refuse it.
 pub fn bus_load(
     bus: &BusSettings,
     axes: &[AxisSettings],
@@ -43,7 +49,16 @@ pub fn bus_load(
         frames.len(),
         bus.bitrate_bps
     );
+    let lockstep = bus.kind == BusKind::Sim && bus.sim_mode == SimBusMode::Lockstep;
     match load.verdict(bus.bus_load_warn_fraction) {
+        Err(e) if lockstep => {
+            warnings.push(format!(
+                "{e} ({what}, {} axes): runs only because the lockstep simulation's frames \
+                 take no time; a real bus, paced or realtime simulation refuses it",
+                axes.len()
+            ));
+            Ok(load)
+        }
         Err(e) => Err(ConfigError::new(
             "bus.bitrate",
             format!("{e} ({what}, {} axes)", axes.len()),

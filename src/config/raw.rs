@@ -305,6 +305,7 @@ pub struct RawHand {
     pub offset_rad: Option<f64>,
     pub stiffness_nm_per_rad: Option<f64>,
     pub damping_nm_s_per_rad: Option<f64>,
+    pub start_s: Option<f64>,
 }
 
 /// `[[pair]]`.

@@ -432,6 +432,14 @@ fn hand(path: &str, raw: &RawHand) -> Result<Hand> {
         "the hand's stiffness in N*m/rad at the link",
     )?;
     Ok(Hand {
+        start_s: real_or(&k("start-s"), raw.start_s, 0.0, |p, v| {
+            non_negative(
+                p,
+                v,
+                "s",
+                "give when the stroke starts, s of simulated time",
+            )
+        })?,
         amplitude_rad: finite(&k("amplitude-rad"), amplitude, "rad", "give the amplitude")?,
         frequency_hz: non_negative(&k("frequency-hz"), frequency, "Hz", "give f >= 0")?,
         offset_rad: real_or(&k("offset-rad"), raw.offset_rad, 0.0, |p, v| {

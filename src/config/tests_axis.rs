@@ -461,6 +461,7 @@ fn sim_section_builds_plant_and_environment() {
     assert_eq!(
         env.hand,
         Some(Hand {
+            start_s: 0.0,
             amplitude_rad: 0.3,
             frequency_hz: 0.5,
             offset_rad: 0.0,

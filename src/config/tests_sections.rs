@@ -231,6 +231,24 @@ fn bus_load_error_carries_the_numbers() {
     assert!((c.bus_load.utilisation - 0.705).abs() < 1e-12);
 }
 
+/// The lockstep simulation has no bit timing: an overloaded bus runs there, with a warning
+/// saying that a real bus would refuse it; paced, it is refused as on hardware.
+#[test]
+fn an_overloaded_bus_runs_only_in_lockstep_simulation() {
+    let overload = (RATE, "loop-rate-hz = 2000");
+    let c = config_of(&[overload, (BUS, "kind = \"sim\"\nsim-mode = \"lockstep\"\n")]);
+    assert!((c.bus_load.utilisation - 1.41).abs() < 1e-12);
+    assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
+    assert!(
+        c.warnings[0].starts_with("bus load 141 %")
+            && c.warnings[0].contains("a real bus, paced or realtime simulation refuses it"),
+        "{}",
+        c.warnings[0]
+    );
+    let e = error_of(&[overload, (BUS, "kind = \"sim\"\nsim-mode = \"paced\"\n")]);
+    assert_error(&e, "bus.bitrate", &["bus load 141 %"]);
+}
+
 #[test]
 fn bus_load_above_threshold_warns() {
     let c = config_of(&[("bus-load-warn = 0.8", "")]);

@@ -131,6 +131,7 @@ impl Case {
             JointParams::paper_default().with_variation(ParameterVariation::paper_default());
         let nominal = NominalParams::paper_default();
         let hand = Hand {
+            start_s: 0.0,
             amplitude_rad: 0.3,
             frequency_hz: 0.5,
             offset_rad: 0.0,

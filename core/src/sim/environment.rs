@@ -83,14 +83,19 @@ pub struct Hand {
     pub stiffness_nm_per_rad: f64,
     /// Hand damping at the link, N*m*s/rad.
     pub damping_nm_s_per_rad: f64,
+    /// Plant time the stroke starts at, s: before it the hand holds the link at the
+    /// offset (an operator who grips the handle, then moves).
+    pub start_s: f64,
 }
 
 impl Hand {
     /// Hand torque at the link in the load convention (negative pulls forward), N*m.
     pub fn torque_load_nm(&self, t_s: f64, theta_load_rad: f64, omega_load_rad_s: f64) -> f64 {
         let w = std::f64::consts::TAU * self.frequency_hz;
-        let reference = self.offset_rad + self.amplitude_rad * (w * t_s).sin();
-        let reference_rate = self.amplitude_rad * w * (w * t_s).cos();
+        let t = (t_s - self.start_s).max(0.0);
+        let moving = if t_s >= self.start_s { 1.0 } else { 0.0 };
+        let reference = self.offset_rad + self.amplitude_rad * (w * t).sin();
+        let reference_rate = moving * self.amplitude_rad * w * (w * t).cos();
         -(self.stiffness_nm_per_rad * (reference - theta_load_rad)
             + self.damping_nm_s_per_rad * (reference_rate - omega_load_rad_s))
     }

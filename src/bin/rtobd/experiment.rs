@@ -1,7 +1,9 @@
 //! `rtobd experiment`: run the paper's matrix, write plots and the error table.
 
 use rtobd::experiment::{
-    markdown_table, paper_suite, run_pair, Case, DisturbanceKind, PairMetrics, PairTrace,
+    arm_markdown_table, arm_suite, markdown_table, paper_suite, run_arm_case, run_pair, ArmKind,
+    ArmMetrics, ArmModelChoice, ArmScenario, ArmTrace, Case, DisturbanceKind, PairMetrics,
+    PairTrace,
 };
 use rtobd::filter::{check_cutoff, CutoffVerdict};
 use rtobd::model::JointParams;
@@ -60,6 +62,128 @@ pub fn run(out: &Path, duration: f64) -> anyhow::Result<()> {
         plots,
         out.display()
     );
+    run_arms(out, &data, duration)
+}
+
+/// The arm suite: pairs of the shipped 3-DOF and 7-DOF arms through the daemon's cycle.
+fn run_arms(out: &Path, data: &Path, duration: f64) -> anyhow::Result<()> {
+    let mut rows = Vec::new();
+    for case in arm_suite(duration) {
+        let t0 = std::time::Instant::now();
+        let trace = run_arm_case(&case)?;
+        let m = ArmMetrics::of(&trace, SETTLE_S);
+        let worst = m
+            .rtob_error_rms_pct_rated
+            .iter()
+            .copied()
+            .fold(0.0, f64::max);
+        match &trace.fault {
+            Some((t, why)) => println!(
+                "{:48} fault after {t:.3} s: {why}  ({:.2?})",
+                case.name(),
+                t0.elapsed()
+            ),
+            None => println!(
+                "{:48} RTOB err RMS worst joint {worst:.2} % rated, tip force err {:.3} N  ({:.2?})",
+                case.name(),
+                m.tip_force_error_rms_n,
+                t0.elapsed()
+            ),
+        }
+        write_arm_csv(&data.join(format!("{}.csv", case.name())), &trace)?;
+        rows.push((case, trace, m));
+    }
+    std::fs::write(out.join("arm_table.md"), arm_markdown_table(&rows))?;
+    let mut plots = 0;
+    for arm in [ArmKind::Master3Dof, ArmKind::Slave7Dof] {
+        let find = |model| {
+            rows.iter().find(|(c, _, _)| {
+                c.arm == arm && c.scenario == ArmScenario::Contact && c.model == model
+            })
+        };
+        let (Some((_, coupled, _)), Some((_, per_joint, _))) = (
+            find(ArmModelChoice::Coupled),
+            find(ArmModelChoice::PerJointCosine),
+        ) else {
+            continue;
+        };
+        let norm = |f: &[[f64; 3]]| -> Vec<f64> {
+            f.iter()
+                .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+                .collect()
+        };
+        let (truth, est) = (norm(&coupled.tip_force_true_n), norm(&coupled.tip_force_n));
+        let est_per_joint = norm(&per_joint.tip_force_n);
+        let mut series = vec![
+            rtobd::plot::Series {
+                label: "true contact force",
+                values: &truth,
+            },
+            rtobd::plot::Series {
+                label: "estimate, coupled model",
+                values: &est,
+            },
+        ];
+        if per_joint.fault.is_none() {
+            series.push(rtobd::plot::Series {
+                label: "estimate, per-joint model",
+                values: &est_per_joint,
+            });
+        }
+        write_png(
+            &out.join(format!("arm_{}_tip_force.png", arm.name())),
+            &coupled.t_s,
+            (SETTLE_S, duration),
+            &[Panel {
+                title: format!(
+                    "{} slave tip force |F| against a wall, 1 kHz, bilateral",
+                    arm.name()
+                ),
+                y_label: "force (N)",
+                series,
+            }],
+        )?;
+        plots += 1;
+    }
+    println!(
+        "wrote {} and {plots} arm plots",
+        out.join("arm_table.md").display()
+    );
+    Ok(())
+}
+
+/// Every cycle of an arm run: per axis the RTOB and its target (N*m), the slave's tip
+/// force estimate and the true contact force (N, base frame).
+fn write_arm_csv(path: &Path, t: &ArmTrace) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut header = String::from("t_s");
+    for name in &t.axis_names {
+        header.push_str(&format!(",{name}_rtob_nm,{name}_rtob_true_nm,{name}_q_rad"));
+    }
+    for c in ["x", "y", "z"] {
+        header.push_str(&format!(",tip_force_{c}_n,tip_force_true_{c}_n"));
+    }
+    writeln!(f, "{header}")?;
+    for i in 0..t.t_s.len() {
+        write!(f, "{:.4}", t.t_s[i])?;
+        for a in 0..t.axis_names.len() {
+            write!(
+                f,
+                ",{:.6e},{:.6e},{:.6e}",
+                t.rtob_nm[a][i], t.rtob_true_nm[a][i], t.q_rad[a][i]
+            )?;
+        }
+        for c in 0..3 {
+            write!(
+                f,
+                ",{:.6e},{:.6e}",
+                t.tip_force_n[i][c], t.tip_force_true_n[i][c]
+            )?;
+        }
+        writeln!(f)?;
+    }
+    f.flush()?;
     Ok(())
 }
 
