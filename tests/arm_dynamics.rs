@@ -220,3 +220,66 @@ fn slave_7dof_matches_pinocchio() {
         7.5,
     );
 }
+
+/// `[[arm]] dob-inertia-follows-posture`: after a cycle at a posture, every axis's DOB and
+/// acceleration controller use `J_m + (r^2/eta) M_ii(q)` with Pinocchio's M(q).
+#[test]
+fn the_dob_inertia_follows_the_posture_with_pinocchios_mass_matrix() {
+    use rtobd::control::{ArmCoupling, ArmJointAxis};
+    use rtobd::filter::Discretization;
+    use rtobd::model::NominalParams;
+    use rtobd::observer::{ObserverConfig, RtobModel};
+    use rtobd::rt::{AxisOutput, AxisSpec, Controller, StopSpec};
+    let Reference { arm, json } = load("slave-7dof");
+    let n = arm.model.joint_count();
+    let ratios = [1.0 / 160.0, 1.0 / 160.0, 0.01, 0.01, 0.02, 0.02, 0.02];
+    let (efficiency, rotor) = (0.8, 2.0e-5);
+    let observer = ObserverConfig {
+        period_s: 1e-3,
+        velocity_cutoff_rad_s: 1000.0,
+        dob_cutoff_rad_s: 300.0,
+        rtob_cutoff_rad_s: 200.0,
+        discretization: Discretization::ZeroOrderHold,
+    };
+    let rtob = RtobModel {
+        torque_constant_nm_per_a: 0.24,
+        inertia_kg_m2: 1e-4,
+        friction: None,
+        friction_sign_smoothing_rad_s: 0.05,
+        gravity: None,
+    };
+    let specs =
+        vec![AxisSpec::without_hold(observer, NominalParams::paper_default(), rtob, 5.0); n];
+    let joints: Vec<ArmJointAxis> = (0..n)
+        .map(|axis| ArmJointAxis {
+            axis,
+            ratio: ratios[axis],
+            efficiency,
+            zero_offset_rad: 0.0,
+            rotor_inertia_kg_m2: rotor,
+        })
+        .collect();
+    let stop = StopSpec {
+        damping_nm_s_per_rad: 0.0,
+        stop_cycles: 1,
+    };
+    let coupling = ArmCoupling::new(arm.model, &joints)
+        .unwrap()
+        .with_dob_inertia_following_posture(true);
+    let mut ctl = Controller::new(&specs, &[], stop, 1).with_arms(&[coupling]);
+    let mut out = vec![AxisOutput::default(); n];
+    let mut worst = 0.0_f64;
+    for s in json["samples"].as_array().unwrap().iter().take(20) {
+        let q = array(&s["q_rad"]);
+        let theta: Vec<Option<f64>> = (0..n).map(|i| Some(q[i] / ratios[i])).collect();
+        ctl.step(&theta, &mut out);
+        let rows: Vec<Vec<f64>> = serde_json::from_value(s["mass_matrix_kg_m2"].clone()).unwrap();
+        for i in 0..n {
+            let expect = rotor + ratios[i] * ratios[i] / efficiency * rows[i][i];
+            let got = ctl.axis(i).unwrap().nominal_inertia_kg_m2();
+            worst = worst.max((got - expect).abs() / expect);
+        }
+    }
+    eprintln!("DOB inertia vs rotor + (r^2/eta) M_ii from Pinocchio: worst relative {worst:.1e}");
+    assert!(worst < 1e-9, "{worst}");
+}

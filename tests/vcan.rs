@@ -454,90 +454,178 @@ mod daemon_over_vcan {
         }
     }
 
-    /// The shipped 3-DOF master arm over vcan0: vcan-sim simulates the coupled arm behind
-    /// its three CiA 402 drives, the daemon holds it with the arm's g(q). Every joint stays
-    /// within 2 mrad over 3 s (ground truth from vcan-sim), and no fault latches.
-    #[test]
-    fn the_3dof_arm_holds_over_vcan() {
-        use rtobd::ipc::truth::TruthSubscriber;
-        let dir = std::env::temp_dir().join(format!("rtobd-vcan-arm-{}", std::process::id()));
+    /// A shipped arm (`config/{stem}.toml`, its URDF, one CiA 402 drive per joint) over
+    /// vcan0: vcan-sim simulates the coupled arm behind its drives, the daemon holds it
+    /// with the arm's g(q). `ratios` are the joints' gear ratios r (link = r * motor
+    /// angle), in chain order; there are as many joints as ratios. After 1 s of simulated
+    /// time for hold to take over from the brakes, every joint's link moves less than
+    /// `max_link_motion_rad` (ground truth from vcan-sim) over the next 1.5 s of simulated
+    /// time, and no fault latches.
+    fn arm_holds_over_vcan(stem: &str, ratios: &[f64], max_link_motion_rad: f64) {
+        use rtobd::ipc::truth::{TruthSubscriber, MAX_TRUTH_DRIVES};
+        let n = ratios.len();
+        assert!(
+            (1..=MAX_TRUTH_DRIVES).contains(&n),
+            "{stem}: {n} joints, the truth sample carries up to {MAX_TRUTH_DRIVES}"
+        );
+        let tag = format!("rtobd-vcan-{stem}-{}", std::process::id());
+        let dir = std::env::temp_dir().join(&tag);
         std::fs::create_dir_all(&dir).unwrap();
         let socket = dir.join("control.sock").display().to_string();
-        let p = format!("rtobd-vcan-arm-{}", std::process::id());
         let root = env!("CARGO_MANIFEST_DIR");
-        let shipped = std::fs::read_to_string(format!("{root}/config/master-3dof.toml")).unwrap();
+        let shipped = std::fs::read_to_string(format!("{root}/config/{stem}.toml")).unwrap();
         let edits = [
-            ("kind = \"sim\"\nsim-mode = \"paced\"\n".to_owned(), "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"\n".to_owned()),
-            ("urdf = \"urdf/master-3dof.urdf\"".to_owned(), format!("urdf = \"{root}/config/urdf/master-3dof.urdf\"")),
-            ("command-socket = \"/tmp/rtobd-master-3dof/control.sock\"".to_owned(), format!("command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\ncpu-affinity = [0]")),
+            (
+                "kind = \"sim\"\nsim-mode = \"paced\"\n".to_owned(),
+                "kind = \"socketcan\"\ninterface = \"vcan0\"\nsdo-timeout-ms = 2000\n\
+                 drive-clock = \"sync-locked\"\n"
+                    .to_owned(),
+            ),
+            (
+                format!("urdf = \"urdf/{stem}.urdf\""),
+                format!("urdf = \"{root}/config/urdf/{stem}.urdf\""),
+            ),
+            (
+                format!("command-socket = \"/tmp/rtobd-{stem}/control.sock\""),
+                format!(
+                    "command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\n\
+                     cpu-affinity = [0]"
+                ),
+            ),
         ];
         let mut cfg = shipped;
         for (from, to) in &edits {
-            assert_eq!(cfg.matches(from.as_str()).count(), 1, "{from}");
+            assert_eq!(cfg.matches(from.as_str()).count(), 1, "{stem}: {from}");
             cfg = cfg.replace(from.as_str(), to);
         }
         cfg += &format!(
-            "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\nheartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
-             [ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n"
+            "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\n\
+             heartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
+             [ipc]\nestimate-service = \"{tag}/estimate\"\nstatus-service = \"{tag}/status\"\n"
         );
         let path = dir.join("arm.toml");
         std::fs::write(&path, cfg).unwrap();
-        let sim = Sim::start(SIM_CLOCK, &path);
+        // The ratios the test scales by are the configuration's, one axis per joint.
+        let loaded = rtobd::config::Config::load(&path).unwrap_or_else(|e| panic!("{stem}: {e}"));
+        assert_eq!(loaded.axes.len(), n, "{stem}: axes");
+        for (a, &r) in loaded.axes.iter().zip(ratios) {
+            assert!(
+                (a.gearbox.ratio / r - 1.0).abs() < 1e-9,
+                "{stem}: axis {} has gear ratio {}, not {r}",
+                a.name,
+                a.gearbox.ratio
+            );
+        }
+        // Simulated time stays at the last SYNC's (0 before the first) for up to 60 s of
+        // silence instead of 2 s. In the emulated VM a simulated arm costs about as much as
+        // real time or more (measured there: 0.75-0.9 s of CPU per simulated second for the
+        // 3-DOF arm, 2.2 s for the 7-DOF one). Free-running, while the daemon starts up
+        // (30 s and more in the VM) time follows the host's clock, and each of vcan-sim's
+        // loops integrates the time its previous one took: at more than real-time cost
+        // that never catches up (one ever longer integration at SCHED_FIFO 90, which froze
+        // the VM with the 7-DOF arm). SYNC-locked, the simulation costs latency only.
+        let (free_run, frozen) = ("free-run-after-ms = 2000\n", "free-run-after-ms = 60000\n");
+        assert_eq!(SIM_CLOCK.matches(free_run).count(), 1, "{SIM_CLOCK}");
+        let sim = Sim::start(&SIM_CLOCK.replace(free_run, frozen), &path);
         let rtobd =
             std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
         let mut cmd = Process::new(rtobd);
         cmd.arg("--config").arg(&path);
         let t_start = Instant::now();
         let mut d = Rtobd(ChildProcess::spawn(cmd, socket));
-        d.wait_for("mode idle -> hold", Duration::from_secs(60));
+        // Well within the 60 s: the daemon's first SYNC comes before its hold.
+        d.wait_for("mode idle -> hold", Duration::from_secs(55));
         eprintln!(
-            "arm over vcan: hold after {:.1} s",
+            "{stem} over vcan: hold after {:.1} s",
             t_start.elapsed().as_secs_f64()
         );
         let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
-        let mut read = |for_s: f64| {
-            let end = Instant::now() + Duration::from_secs_f64(for_s);
-            let mut last = None;
-            while Instant::now() < end || last.is_none() {
+        // The first sample with every drive enabled at `t_s` of simulated time or later.
+        // Bounded in host time; generous: the VM simulates the arm slower than real time.
+        let mut read_at = |t_s: f64| {
+            let end = Instant::now() + Duration::from_secs(120);
+            loop {
                 truth.wait(Duration::from_millis(100));
                 if let Some(t) = truth.receive_latest() {
-                    if t.drives[..3].iter().all(|d| d.flags & 1 == 1) {
-                        last = Some(t);
+                    assert_eq!(t.drive_count as usize, n, "{stem}: drives in the truth");
+                    if t.drives[..n].iter().all(|d| d.flags & 1 == 1) && t.drives[0].t_s >= t_s {
+                        return t;
                     }
                 }
                 assert!(
-                    Instant::now() < end + Duration::from_secs(10),
-                    "no truth with 3 drives enabled"
+                    Instant::now() < end,
+                    "{stem}: no truth with all {n} drives enabled at {t_s} s simulated"
                 );
             }
-            last.unwrap()
         };
-        // Let hold take over from the brakes, then watch 3 s of simulated time.
-        let start = read(1.0);
-        let end = read(3.0);
+        // Let hold take over from the brakes (1 s of simulated time), then watch 1.5 s.
+        let enabled = read_at(0.0);
+        let start = read_at(enabled.drives[0].t_s + 1.0);
+        let end = read_at(start.drives[0].t_s + 1.5);
+        let host_s = t_start.elapsed().as_secs_f64();
         let status = d.ctl("status");
         assert!(
             status.contains("mode: hold") && status.contains("faults: none"),
-            "{status}"
+            "{stem}: {status}"
         );
         let (t0, t1) = (start.drives[0].t_s, end.drives[0].t_s);
-        assert!(t1 - t0 > 1.0, "simulated time advanced {} s", t1 - t0);
-        for i in 0..3 {
-            let moved_link_rad = (end.drives[i].theta_rad - start.drives[i].theta_rad).abs() / 80.0;
+        assert!(
+            t1 - t0 > 1.0,
+            "{stem}: simulated time advanced {} s",
+            t1 - t0
+        );
+        let moved_link_rad: Vec<f64> = ratios
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (end.drives[i].theta_rad - start.drives[i].theta_rad).abs() * r)
+            .collect();
+        // Whether the daemon saw its feedback in time: cycles, overruns, missed feedback.
+        let stats = d.ctl("stats");
+        let stats: Vec<&str> = stats
+            .lines()
+            .filter(|l| {
+                ["cycles:", "overruns:", "missed feedback:", "compute time"]
+                    .iter()
+                    .any(|k| l.starts_with(k))
+            })
+            .collect();
+        eprintln!(
+            "{stem} over vcan: {:.2} s simulated (at {host_s:.1} s of host time since the \
+             daemon's start), joints moved {moved_link_rad:?} rad (link); daemon: {}",
+            t1 - t0,
+            stats.join(", ")
+        );
+        for (i, &moved) in moved_link_rad.iter().enumerate() {
             assert!(
-                moved_link_rad < 2e-3,
-                "joint {i} moved {moved_link_rad} rad in {:.2} s of simulated time\n{status}",
+                moved < max_link_motion_rad,
+                "{stem}: joint {i} moved {moved} rad in {:.2} s of simulated time\n{status}",
                 t1 - t0
             );
         }
-        eprintln!(
-            "3-DOF arm over vcan: {:.2} s simulated, joints moved {:?} rad (link)",
-            t1 - t0,
-            (0..3)
-                .map(|i| (end.drives[i].theta_rad - start.drives[i].theta_rad).abs() / 80.0)
-                .collect::<Vec<_>>()
-        );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The shipped 3-DOF master arm (500 Hz, 80:1 gearboxes): every joint stays within
+    /// 2 mrad.
+    #[test]
+    fn the_3dof_arm_holds_over_vcan() {
+        arm_holds_over_vcan("master-3dof", &[1.0 / 80.0; 3], 2e-3);
+    }
+
+    /// The shipped 7-DOF slave arm (250 Hz; 160:1 at the shoulder, 100:1 at the elbow,
+    /// 50:1 at the wrist): every joint stays within 2 mrad.
+    #[test]
+    fn the_7dof_arm_holds_over_vcan() {
+        let ratios = [
+            1.0 / 160.0,
+            1.0 / 160.0,
+            1.0 / 100.0,
+            1.0 / 100.0,
+            1.0 / 50.0,
+            1.0 / 50.0,
+            1.0 / 50.0,
+        ];
+        arm_holds_over_vcan("slave-7dof", &ratios, 2e-3);
     }
 
     #[test]

@@ -170,6 +170,11 @@ impl Controller {
         self.mode
     }
 
+    /// Axis `i`'s loop (its estimates, held command and nominal inertia).
+    pub fn axis(&self, i: usize) -> Option<&AxisLoop> {
+        self.axes.get(i)
+    }
+
     pub fn axis_count(&self) -> usize {
         self.axes.len()
     }
@@ -318,6 +323,9 @@ impl Controller {
                     .unwrap_or_else(|| axes[a].last_theta_rad())
             };
             let gravity = arm.gravity_motor_nm(theta);
+            let inertia = arm
+                .dob_inertia_follows_posture
+                .then(|| arm.motor_inertias_kg_m2(&arm.urdf_angles_rad(theta)));
             if arm.rtob_dynamics {
                 let all_fresh = periods == 1
                     && arm
@@ -340,6 +348,11 @@ impl Controller {
                     self.axes[j.axis].set_arm_inertial(i);
                 }
             }
+            if let Some(inertia) = inertia {
+                for (j, i) in arm.joint_axes().iter().zip(inertia) {
+                    self.axes[j.axis].set_nominal_inertia(i);
+                }
+            }
             run.gravity_prev_nm = gravity;
             for (j, g) in arm.joint_axes().iter().zip(gravity) {
                 self.axes[j.axis].set_arm_gravity(g);
@@ -359,7 +372,13 @@ impl Controller {
                 }
                 let mut m = out[p.master].estimate;
                 m.theta_rad -= *off / p.gains.position_scale;
-                let r = BilateralController { gains: p.gains }.update(&m, &out[p.slave].estimate);
+                // The force term divides by each side's nominal inertia, the one its
+                // acceleration controller multiplies by (it follows the posture on arms
+                // with dob-inertia-follows-posture), so the force servo stays kf*tau.
+                let mut gains = p.gains;
+                gains.master.inertia_kg_m2 = self.axes[p.master].nominal_inertia_kg_m2();
+                gains.slave.inertia_kg_m2 = self.axes[p.slave].nominal_inertia_kg_m2();
+                let r = BilateralController { gains }.update(&m, &out[p.slave].estimate);
                 accel[p.master] = Some(r.master_accel_rad_s2);
                 accel[p.slave] = Some(r.slave_accel_rad_s2);
             }

@@ -173,6 +173,18 @@ impl AxisLoop {
         self.arm_inertial_nm = Some(inertial_motor_nm);
     }
 
+    /// The nominal inertia `J_n` of the DOB and the acceleration controller from this cycle
+    /// on (an arm joint's `J_m + (r^2/eta) M_ii(q)`), kg*m^2. Real-time safe.
+    pub fn set_nominal_inertia(&mut self, inertia_kg_m2: f64) {
+        self.estimator.set_dob_inertia(inertia_kg_m2);
+        self.control.nominal.inertia_kg_m2 = inertia_kg_m2;
+    }
+
+    /// The nominal inertia the DOB and the acceleration controller use now, kg*m^2.
+    pub fn nominal_inertia_kg_m2(&self) -> f64 {
+        self.control.nominal.inertia_kg_m2
+    }
+
     pub fn spec(&self) -> &AxisSpec {
         &self.spec
     }

@@ -42,6 +42,9 @@ pub struct ArmSettings {
     /// The RTOB subtracts the arm's `M(q)q_ddot + C q_dot` too, and its own inertia is
     /// each joint's rotor inertia.
     pub rtob_dynamics: bool,
+    /// The DOB's and the acceleration controller's nominal inertia follows the posture,
+    /// `J_m + (r^2/eta) M_ii(q)`.
+    pub dob_inertia_follows_posture: bool,
     /// In the file's order until the URDF is loaded, then in the chain's order.
     pub joints: Vec<ArmJointSettings>,
     /// The URDF's arm, once loaded.
@@ -90,6 +93,12 @@ pub fn arm(
         }
     };
     let rtob_dynamics = raw.rtob_dynamics.unwrap_or(false);
+    let dob_inertia_follows_posture = raw.dob_inertia_follows_posture.unwrap_or(false);
+    let needs_rotor = match (rtob_dynamics, dob_inertia_follows_posture) {
+        (true, _) => Some("rtob-dynamics"),
+        (false, true) => Some("dob-inertia-follows-posture"),
+        (false, false) => None,
+    };
     let raw_joints = required(
         &k("joints"),
         raw.joints.as_ref(),
@@ -148,11 +157,12 @@ pub fn arm(
             )?,
         };
         let rotor_inertia_kg_m2 = match raw_joint.rotor_inertia_kg_m2 {
-            None if rtob_dynamics => {
+            None if needs_rotor.is_some() => {
+                let key = needs_rotor.unwrap_or_default();
                 return Err(ConfigError::new(
                     jk("rotor-inertia-kg-m2"),
-                    format!("is missing; {prefix}.rtob-dynamics = true needs each joint's rotor inertia (motor side, from the motor's datasheet), e.g. rotor-inertia-kg-m2 = 2.0e-5, or set rtob-dynamics = false"),
-                ))
+                    format!("is missing; {prefix}.{key} = true needs each joint's rotor inertia (motor side, from the motor's datasheet), e.g. rotor-inertia-kg-m2 = 2.0e-5, or set {key} = false"),
+                ));
             }
             None => None,
             Some(v) => Some(positive(
@@ -164,7 +174,7 @@ pub fn arm(
         };
         if let Some(rotor) = rotor_inertia_kg_m2 {
             let effective = axes[axis].rtob_model().inertia_kg_m2;
-            if rtob_dynamics && rotor > effective {
+            if needs_rotor.is_some() && rotor > effective {
                 return Err(ConfigError::new(
                     jk("rotor-inertia-kg-m2"),
                     format!("= {} kg*m^2 is more than axis {axis_name:?}'s whole identified inertia {} kg*m^2 (rotor plus links); give the rotor's alone", num(rotor), num(effective)),
@@ -183,6 +193,7 @@ pub fn arm(
         urdf,
         gravity_base_m_s2,
         rtob_dynamics,
+        dob_inertia_follows_posture,
         joints,
         loaded: None,
     })

@@ -357,6 +357,7 @@ pub struct RawArm {
     pub urdf: Option<PathBuf>,
     pub gravity_m_s2: Option<Vec<f64>>,
     pub rtob_dynamics: Option<bool>,
+    pub dob_inertia_follows_posture: Option<bool>,
     pub joints: Option<Vec<RawArmJoint>>,
 }
 

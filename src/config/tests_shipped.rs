@@ -19,7 +19,7 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 26] = [
+const ALTERNATIVES: [&str; 27] = [
     "ipc.event-service",
     "bus.data-bitrate",
     "axis.mit-reply-id",
@@ -45,6 +45,7 @@ const ALTERNATIVES: [&str; 26] = [
     "arm.joints.axis",
     "arm.joints.zero-offset-rad",
     "arm.rtob-dynamics",
+    "arm.dob-inertia-follows-posture",
     "arm.joints.rotor-inertia-kg-m2",
 ];
 

@@ -191,7 +191,10 @@ pub fn arm_couplings(cfg: &Config) -> Result<Vec<ArmCoupling>, SetupError> {
                 })
                 .collect();
             ArmCoupling::new(loaded.urdf.model, &joints)
-                .map(|c| c.with_rtob_dynamics(arm.rtob_dynamics))
+                .map(|c| {
+                    c.with_rtob_dynamics(arm.rtob_dynamics)
+                        .with_dob_inertia_following_posture(arm.dob_inertia_follows_posture)
+                })
                 .ok_or_else(|| {
                     SetupError(format!("arm `{}`: joints and URDF chain differ", arm.name))
                 })

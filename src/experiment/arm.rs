@@ -118,6 +118,9 @@ pub enum ArmModelChoice {
     Coupled,
     /// Per joint `K*cos(r*theta + phi)` and a constant inertia, fitted at the start.
     PerJointCosine,
+    /// [`Self::Coupled`], and the DOB's nominal inertia follows the posture
+    /// (`dob-inertia-follows-posture`).
+    CoupledPostureDob,
 }
 
 impl ArmModelChoice {
@@ -125,6 +128,7 @@ impl ArmModelChoice {
         match self {
             Self::Coupled => "coupled",
             Self::PerJointCosine => "per-joint",
+            Self::CoupledPostureDob => "coupled-posture-dob",
         }
     }
 }
@@ -160,7 +164,11 @@ pub fn arm_suite(duration_s: f64) -> Vec<ArmCase> {
             ArmScenario::Periodic,
             ArmScenario::Contact,
         ] {
-            for model in [ArmModelChoice::Coupled, ArmModelChoice::PerJointCosine] {
+            for model in [
+                ArmModelChoice::Coupled,
+                ArmModelChoice::PerJointCosine,
+                ArmModelChoice::CoupledPostureDob,
+            ] {
                 cases.push(ArmCase {
                     arm,
                     scenario,
@@ -403,6 +411,10 @@ fn pair_file(case: &ArmCase, urdf_path: &std::path::Path) -> Result<String, ArmE
         let mut arm = arm.clone();
         arm.insert("name".into(), name.into());
         arm.insert("urdf".into(), urdf_path.display().to_string().into());
+        arm.insert(
+            "dob-inertia-follows-posture".into(),
+            (case.model == ArmModelChoice::CoupledPostureDob).into(),
+        );
         let joints = arm
             .get_mut("joints")
             .and_then(|j| j.as_array_mut())

@@ -58,6 +58,9 @@ pub struct ArmCoupling {
     pub joints: [ArmJointAxis; MAX_ARM_JOINTS],
     /// The RTOB subtracts `M(q)q_ddot + C q_dot` besides g(q) (else gravity only).
     pub rtob_dynamics: bool,
+    /// The DOB's and the acceleration controller's nominal inertia follows the posture:
+    /// `J_m + (r^2/eta) M_ii(q)` (else the axis's constant `J_n`).
+    pub dob_inertia_follows_posture: bool,
 }
 
 impl ArmCoupling {
@@ -78,7 +81,25 @@ impl ArmCoupling {
             model,
             joints: all,
             rtob_dynamics: false,
+            dob_inertia_follows_posture: false,
         })
+    }
+
+    /// The same coupling with the DOB's nominal inertia following the posture.
+    pub fn with_dob_inertia_following_posture(mut self, enabled: bool) -> Self {
+        self.dob_inertia_follows_posture = enabled;
+        self
+    }
+
+    /// Each joint's inertia at its motor, `J_m + (r^2/eta) M_ii(q)`, kg*m^2 (chain order),
+    /// for URDF angles `q_rad`. Real-time safe.
+    pub fn motor_inertias_kg_m2(&self, q_rad: &JointArray) -> JointArray {
+        let m = self.model.mass_matrix_kg_m2(q_rad);
+        let mut out = [0.0; MAX_ARM_JOINTS];
+        for (k, (o, j)) in out.iter_mut().zip(self.joint_axes()).enumerate() {
+            *o = j.rotor_inertia_kg_m2 + j.ratio * j.ratio / j.efficiency * m[k][k];
+        }
+        out
     }
 
     /// The same coupling with the RTOB subtracting the arm's inertia and Coriolis torques

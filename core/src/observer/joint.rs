@@ -149,6 +149,14 @@ impl JointEstimator {
         &self.nominal
     }
 
+    /// The DOBs' nominal inertia from the next update on (it follows an arm's posture); the
+    /// estimates carry on without a step. Real-time safe.
+    pub fn set_dob_inertia(&mut self, inertia_kg_m2: f64) {
+        self.nominal.inertia_kg_m2 = inertia_kg_m2;
+        self.dob.set_inertia(inertia_kg_m2);
+        self.dob_residual.set_inertia(inertia_kg_m2);
+    }
+
     /// Swap the RTOB's model (calibration verification) while the velocity estimate and
     /// the DOBs, which control may be using, run on undisturbed. The RTOB restarts from
     /// zero and settles with its own cut-off. Real-time safe.

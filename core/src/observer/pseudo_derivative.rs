@@ -55,6 +55,21 @@ impl PseudoDerivativeObserver {
         }
     }
 
+    /// Change the inertia `J` from the next update on (a nominal inertia that follows an
+    /// arm's posture). The estimate carries on from its present value: the state is
+    /// re-expressed with the new gain, so a change of `J` alone makes no step. Real-time
+    /// safe.
+    pub fn set_inertia(&mut self, inertia_kg_m2: f64) {
+        let tau = self.z - self.gain_j * self.omega_prev;
+        self.inertia_kg_m2 = inertia_kg_m2;
+        self.gain_j = self.coeffs.equivalent_bandwidth_rad_s(self.period_s) * inertia_kg_m2;
+        self.z = tau + self.gain_j * self.omega_prev;
+    }
+
+    pub fn inertia_kg_m2(&self) -> f64 {
+        self.inertia_kg_m2
+    }
+
     /// The next sample comes `periods` sampling periods after the last (an overrun or
     /// missing feedback skipped some): that one update uses the filter discretised over
     /// the whole interval, so with [`Discretization::ZeroOrderHold`] a gap changes nothing
@@ -109,6 +124,39 @@ impl PseudoDerivativeObserver {
 
 #[cfg(test)]
 mod tests {
+
+    /// Changing J makes no step: the next estimate is what the old J's observer would have
+    /// given plus the new J's own response; at constant acceleration the observer settles
+    /// on `u - J_new*a` (the new nominal plant's disturbance).
+    #[test]
+    fn a_new_inertia_continues_the_estimate_without_a_step() {
+        let (j0, j1, a, u) = (2e-5, 6e-5, 300.0, 0.01);
+        let period_s = 1e-3;
+        let obs =
+            |j| PseudoDerivativeObserver::new(200.0, j, period_s, Discretization::ZeroOrderHold);
+        let (mut changed, mut kept) = (obs(j0), obs(j0));
+        let mut omega = 0.0;
+        let mut last = 0.0;
+        for _ in 0..200 {
+            last = changed.update(u, omega);
+            kept.update(u, omega);
+            omega += a * period_s;
+        }
+        assert!((last - (u - j0 * a)).abs() < 1e-9, "{last}");
+        changed.set_inertia(j1);
+        assert_eq!(changed.inertia_kg_m2(), j1);
+        let next = changed.update(u, omega);
+        // One step of the low-pass towards the new target: between old and new values.
+        let pole = (-200.0 * period_s).exp();
+        let expect = pole * last + (1.0 - pole) * (u - j1 * a);
+        assert!((next - expect).abs() < 1e-9, "{next} vs {expect}");
+        for _ in 0..200 {
+            omega += a * period_s;
+            last = changed.update(u, omega);
+        }
+        assert!((last - (u - j1 * a)).abs() < 1e-9, "{last}");
+    }
+
     use super::*;
 
     /// Reference: the same low-pass applied to the explicit difference form.
