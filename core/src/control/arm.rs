@@ -174,7 +174,7 @@ impl ArmCoupling {
 /// central differences: `q_dot = (q[k] - q[k-2])/2T`, `q_ddot = (q[k] - 2q[k-1] +
 /// q[k-2])/T^2`, both centred on sample k-1, where the RTOB evaluates its other model
 /// torques. A cycle in which any joint has no fresh angle, or which spans more than one
-/// period, restarts the history (two more fresh cycles until the state is known again).
+/// period, restarts the history (the third fresh cycle after it gives the state again).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArmMotion {
     /// URDF angles at k-1 and k-2.
@@ -225,7 +225,7 @@ mod tests {
 
     /// On a quadratic trajectory central differences are exact: `q = a + b t + c t^2`
     /// has `q_dot(t) = b + 2 c t` and `q_ddot = 2 c` at the previous sample. A gap (no
-    /// fresh angle) forgets the history: two more fresh cycles before a state again.
+    /// fresh angle) forgets the history: the third fresh cycle after it gives a state again.
     #[test]
     fn arm_motion_gives_the_state_at_the_previous_sample() {
         let period_s = 1e-3;
