@@ -23,6 +23,7 @@ fn controller(axes: usize) -> Controller {
             slave: 1,
             gains: BilateralGains::paper_table1(spec.nominal.inertia_kg_m2),
             align_rate_rad_s: 1.0,
+            hand_off: None,
         }]
     } else {
         Vec::new()

@@ -210,6 +210,7 @@ impl RigBuilder {
                 slave: 1,
                 gains: BilateralGains::paper_table1(spec.nominal.inertia_kg_m2),
                 align_rate_rad_s: 20.0,
+                hand_off: None,
             }]
         } else {
             Vec::new()

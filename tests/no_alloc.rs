@@ -55,6 +55,7 @@ fn controller_cycles_do_not_allocate() {
         slave: 1,
         gains: BilateralGains::paper_table1(2e-5),
         align_rate_rad_s: 20.0,
+        hand_off: None,
     };
     let stop = StopSpec {
         damping_nm_s_per_rad: 1e-3,

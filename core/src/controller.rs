@@ -23,6 +23,27 @@ pub struct PairSpec {
     /// On entering bilateral mode the initial position error is removed at this rate
     /// (motor side), so the slave glides to the master instead of jumping.
     pub align_rate_rad_s: f64,
+    /// Hold the pair when the operator lets go of the master (None: never).
+    pub hand_off: Option<HandOff>,
+}
+
+/// Hand-off detection. Under bilateral control a master that nobody holds is neutrally
+/// stable: gravity compensation and the force servo keep it wherever small errors push
+/// it, and a master let go while moving coasts on (the pair presents no friction), the
+/// slave following. When the master's RTOB (the hand's torque) stays below
+/// `release_torque_nm` for `release_cycles`, the pair holds instead (both sides in
+/// gravity hold with its damping, "stop anywhere"); a grip, the master's RTOB above
+/// `grip_torque_nm`, resumes bilateral control from where both are, the offset kept (as a
+/// clutch release). An operator moving the held master pushes against the hold's damping,
+/// which reads as a grip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandOff {
+    /// |master RTOB| below this is no hand, N*m (motor side).
+    pub release_torque_nm: f64,
+    /// Consecutive quiet cycles before the pair holds.
+    pub release_cycles: u32,
+    /// |master RTOB| above this is a grip, N*m; above `release_torque_nm` (hysteresis).
+    pub grip_torque_nm: f64,
 }
 
 /// How the safe stop behaves.
@@ -70,6 +91,9 @@ pub struct Controller {
     /// Per pair: the offset is removed at the align rate (entering bilateral) or kept
     /// (a clutch release: the master was repositioned on purpose).
     pair_offset_kept: Vec<bool>,
+    /// Per pair: held after a hand-off, and the quiet cycles counted towards one.
+    pair_handed_off: Vec<bool>,
+    pair_quiet_cycles: Vec<u32>,
     /// The clutch (a console's clutch pedal): while engaged in bilateral mode every pair
     /// holds (slave: stop anywhere; master: free under gravity compensation and damping).
     clutch: bool,
@@ -113,6 +137,8 @@ impl Controller {
             pairs: pairs.to_vec(),
             pair_offset_rad: vec![0.0; pairs.len()],
             pair_offset_kept: vec![false; pairs.len()],
+            pair_handed_off: vec![false; pairs.len()],
+            pair_quiet_cycles: vec![0; pairs.len()],
             clutch: false,
             stop,
             mode: Mode::Idle,
@@ -196,6 +222,8 @@ impl Controller {
         }
         if mode == Mode::Bilateral {
             self.capture_pair_offsets(false);
+            self.pair_handed_off.fill(false);
+            self.pair_quiet_cycles.fill(0);
         }
         if mode == Mode::FaultStop {
             self.stop_elapsed = 0;
@@ -223,8 +251,56 @@ impl Controller {
             }
             if !engaged {
                 self.capture_pair_offsets(true);
+                self.pair_handed_off.fill(false);
+                self.pair_quiet_cycles.fill(0);
             }
         }
+    }
+
+    /// Whether pair `pair` holds after a hand-off (the operator let go of its master).
+    pub fn handed_off(&self, pair: usize) -> bool {
+        self.pair_handed_off.get(pair).copied().unwrap_or(false)
+    }
+
+    /// Hand-off detection of pair `k` on this cycle's master estimate; true while the pair
+    /// holds. Blends both sides on every change.
+    fn hand_off_holds(&mut self, k: usize, master: &crate::observer::JointEstimate) -> bool {
+        let p = self.pairs[k];
+        let Some(h) = p.hand_off else {
+            return false;
+        };
+        let torque = master.rtob_nm.abs();
+        let changed = if self.pair_handed_off[k] {
+            if torque > h.grip_torque_nm {
+                self.pair_handed_off[k] = false;
+                self.pair_offset_rad[k] = p.gains.position_scale
+                    * self.axes[p.master].last_theta_rad()
+                    - self.axes[p.slave].last_theta_rad();
+                self.pair_offset_kept[k] = true;
+                true
+            } else {
+                false
+            }
+        } else {
+            let quiet = torque < h.release_torque_nm;
+            self.pair_quiet_cycles[k] = if quiet {
+                self.pair_quiet_cycles[k].saturating_add(1)
+            } else {
+                0
+            };
+            if self.pair_quiet_cycles[k] >= h.release_cycles {
+                self.pair_handed_off[k] = true;
+                self.pair_quiet_cycles[k] = 0;
+                true
+            } else {
+                false
+            }
+        };
+        if changed {
+            self.axes[p.master].begin_blend(self.blend_cycles);
+            self.axes[p.slave].begin_blend(self.blend_cycles);
+        }
+        self.pair_handed_off[k]
     }
 
     /// Whether the clutch is engaged.
@@ -364,7 +440,11 @@ impl Controller {
         let mut accel = [None::<f64>; MAX_AXES];
         if self.mode == Mode::Bilateral && !self.clutch {
             let step = self.period_s;
-            for (k, p) in self.pairs.iter().enumerate() {
+            for k in 0..self.pairs.len() {
+                if self.hand_off_holds(k, &out[self.pairs[k].master].estimate) {
+                    continue;
+                }
+                let p = &self.pairs[k];
                 let off = &mut self.pair_offset_rad[k];
                 if !self.pair_offset_kept[k] {
                     let max = p.align_rate_rad_s * step;
@@ -533,6 +613,7 @@ mod tests {
             slave: 1,
             gains: BilateralGains::paper_table1(2e-5),
             align_rate_rad_s: 20.0,
+            hand_off: None,
         }
     }
 
@@ -671,6 +752,88 @@ mod tests {
         assert!(
             ((s3 - s2) - (m3 - m2)).abs() < 0.05 * (m3 - m2) + 0.02,
             "the slave follows by the same amount: master {} rad, slave {} rad",
+            m3 - m2,
+            s3 - s2
+        );
+    }
+
+    /// A master the operator lets go of while it moves: without hand-off detection the
+    /// pair coasts on (180 rad/s here); with it the pair ends in hold and stays (both
+    /// sides within 0.01 rad over 2 s). A grip
+    /// resumes bilateral control with the offset kept: the slave follows the next motion.
+    #[test]
+    fn a_master_left_alone_ends_in_hold_and_a_grip_resumes() {
+        let n = NominalParams::paper_default();
+        let hand_off = HandOff {
+            release_torque_nm: 0.004,
+            release_cycles: 300,
+            grip_torque_nm: 0.008,
+        };
+        // A hand pushing the master forward with 15 mN*m, or nothing.
+        let push = |on: bool| Environment {
+            disturbance: if on {
+                Disturbance::Periodic {
+                    amplitude_nm: -0.015,
+                    frequency_hz: 1e-9,
+                    phase_rad: std::f64::consts::FRAC_PI_2,
+                }
+            } else {
+                Disturbance::None
+            },
+            ..Environment::default()
+        };
+        let step = |rig: &mut Rig, pushed: bool| {
+            let theta: Vec<Option<f64>> =
+                rig.plants.iter().map(|p| Some(p.encoder_rad())).collect();
+            rig.ctl.step(&theta, &mut rig.out);
+            for (i, (p, o)) in rig.plants.iter_mut().zip(&rig.out).enumerate() {
+                let env = if i == 0 {
+                    push(pushed)
+                } else {
+                    Environment::default()
+                };
+                p.advance(o.current_a, 1e-3, &env, &n);
+            }
+        };
+        let drift_after_letting_go = |detect: bool| {
+            let mut spec = pair();
+            spec.hand_off = detect.then_some(hand_off);
+            let mut rig = Rig::new([0.3, 0.3], &[spec]);
+            rig.ctl.set_mode(Mode::Bilateral);
+            for _ in 0..300 {
+                step(&mut rig, true);
+            }
+            assert!(!rig.ctl.handed_off(0), "held by the hand");
+            for _ in 0..1000 {
+                step(&mut rig, false);
+            }
+            let held = rig.ctl.handed_off(0);
+            let (m0, s0) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+            for _ in 0..2000 {
+                step(&mut rig, false);
+            }
+            let (m1, s1) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+            (held, (m1 - m0).abs().max((s1 - s0).abs()), rig)
+        };
+        let (held, drift, mut rig) = drift_after_letting_go(true);
+        let (held_without, drift_without, _) = drift_after_letting_go(false);
+        assert!(held && !held_without);
+        assert!(drift < 0.01, "held pair moved {drift} rad in 2 s");
+        assert!(
+            drift_without > 10.0 * drift.max(1e-3),
+            "without hand-off the pair should drift: {drift_without} rad"
+        );
+        // A grip resumes; the slave follows the master's next motion by the same amount.
+        let (m2, s2) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+        for _ in 0..300 {
+            step(&mut rig, true);
+        }
+        assert!(!rig.ctl.handed_off(0), "the grip resumed bilateral control");
+        let (m3, s3) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
+        assert!(m3 - m2 > 0.5, "the master moved {} rad", m3 - m2);
+        assert!(
+            ((s3 - s2) - (m3 - m2)).abs() < 0.1 * (m3 - m2) + 0.02,
+            "the slave follows: master {} rad, slave {} rad",
             m3 - m2,
             s3 - s2
         );

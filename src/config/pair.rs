@@ -1,8 +1,8 @@
 //! `[[pair]]`: a master and a slave axis under bilateral control.
 
 use super::axis::AxisSettings;
-use super::check::{finite, join, name, real_or, required, Result};
-use super::raw::{GainsPreset, RawGains, RawPair, RawSideGains};
+use super::check::{finite, join, name, num, positive, real_or, required, Result};
+use super::raw::{GainsPreset, RawGains, RawHandOff, RawPair, RawSideGains};
 use super::ConfigError;
 use crate::control::{BilateralGains, SideGains};
 
@@ -24,6 +24,57 @@ pub struct PairSettings {
     pub slave: usize,
     pub gains_source: GainsSource,
     gains: BilateralGains,
+    /// Hand-off detection (`hand-off = { ... }`), if configured.
+    pub hand_off: Option<HandOffSettings>,
+}
+
+/// `hand-off = { ... }`, validated: the master's RTOB below `torque-nm` for `after-s`
+/// and the pair holds; above `grip-torque-nm` it resumes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandOffSettings {
+    pub torque_nm: f64,
+    pub after_s: f64,
+    pub grip_torque_nm: f64,
+}
+
+fn hand_off(path: &str, raw: &RawHandOff) -> Result<HandOffSettings> {
+    let k = |key: &str| join(path, key);
+    let value = |key: &str, v: Option<f64>, unit: &str, what: &str| {
+        positive(&k(key), required(&k(key), v, what)?, unit, what)
+    };
+    let torque_nm = value(
+        "torque-nm",
+        raw.torque_nm,
+        "N*m",
+        "the master's RTOB below which no hand holds it, N*m at the motor, e.g. 0.004",
+    )?;
+    let after_s = value(
+        "after-s",
+        raw.after_s,
+        "s",
+        "how long the master must be quiet before the pair holds, e.g. 0.5",
+    )?;
+    let grip_torque_nm = value(
+        "grip-torque-nm",
+        raw.grip_torque_nm,
+        "N*m",
+        "the master's RTOB above which a hand grips it again, e.g. 0.008",
+    )?;
+    if grip_torque_nm <= torque_nm {
+        return Err(ConfigError::new(
+            k("grip-torque-nm"),
+            format!(
+                "= {} N*m is not above torque-nm = {} N*m: a grip must read more than no hand (hysteresis); raise grip-torque-nm",
+                num(grip_torque_nm),
+                num(torque_nm)
+            ),
+        ));
+    }
+    Ok(HandOffSettings {
+        torque_nm,
+        after_s,
+        grip_torque_nm,
+    })
 }
 
 impl PairSettings {
@@ -177,11 +228,17 @@ pub fn pair(
     )?;
     g.position_scale = scale(&k("position-scale"), raw.position_scale)?;
     g.force_scale = scale(&k("force-scale"), raw.force_scale)?;
+    let hand_off = raw
+        .hand_off
+        .as_ref()
+        .map(|h| hand_off(&k("hand-off"), h))
+        .transpose()?;
     Ok(PairSettings {
         name: pair_name,
         master,
         slave,
         gains_source,
         gains: g,
+        hand_off,
     })
 }

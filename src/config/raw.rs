@@ -318,6 +318,16 @@ pub struct RawPair {
     pub gains: Option<RawGains>,
     pub position_scale: Option<f64>,
     pub force_scale: Option<f64>,
+    pub hand_off: Option<RawHandOff>,
+}
+
+/// `hand-off = { ... }` of a `[[pair]]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RawHandOff {
+    pub torque_nm: Option<f64>,
+    pub after_s: Option<f64>,
+    pub grip_torque_nm: Option<f64>,
 }
 
 /// `gains = { ... }`: a preset, or explicit per-side gains.

@@ -423,6 +423,35 @@ fn pair_references_and_gains() {
     assert_error(&e, "pair[0].force-scale", &["-inf is not a finite number"]);
     let e = error_of(&[("name = \"teleop\"", "name = \"\"")]);
     assert_error(&e, "pair[0].name", &["empty"]);
+    // Hand-off: every value positive, the grip above the release.
+    let e = error_of(&[(
+        "gains = { preset = \"paper-table1\" }",
+        "gains = { preset = \"paper-table1\" }\nhand-off = { torque-nm = 0.004, after-s = 0.5, grip-torque-nm = 0.003 }",
+    )]);
+    assert_error(
+        &e,
+        "pair[0].hand-off.grip-torque-nm",
+        &["is not above torque-nm = 0.004 N*m"],
+    );
+    let e = error_of(&[(
+        "gains = { preset = \"paper-table1\" }",
+        "gains = { preset = \"paper-table1\" }\nhand-off = { torque-nm = 0.004, grip-torque-nm = 0.008 }",
+    )]);
+    assert_error(&e, "pair[0].hand-off.after-s", &["missing"]);
+    let c = config_of(&[(
+        "gains = { preset = \"paper-table1\" }",
+        "gains = { preset = \"paper-table1\" }\nhand-off = { torque-nm = 0.004, after-s = 0.5, grip-torque-nm = 0.008 }",
+    )]);
+    let h = c.pairs[0].hand_off.unwrap();
+    assert_eq!(
+        (h.torque_nm, h.after_s, h.grip_torque_nm),
+        (0.004, 0.5, 0.008)
+    );
+    let parts = crate::daemon::setup::cycle_parts(&c).unwrap();
+    let spec = parts.pairs[0].hand_off.unwrap();
+    let cycles = (0.5 * f64::from(c.daemon.loop_rate_hz)).ceil() as u32;
+    assert_eq!((spec.release_cycles, spec.grip_torque_nm), (cycles, 0.008));
+    assert!(config_of(&[]).pairs[0].hand_off.is_none());
 }
 
 #[test]

@@ -11,8 +11,8 @@ use crate::drive::{AnyDrive, ProtocolKind};
 use crate::model::arm::MAX_ARM_JOINTS;
 use crate::model::GravityModel;
 use crate::rt::{
-    AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, Mode, PairSpec,
-    StopSpec, Telemetry,
+    AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, HandOff, Mode,
+    PairSpec, StopSpec, Telemetry,
 };
 use crate::sim::drive::{SimDrive, SimDriveConfig};
 use crate::sim::{
@@ -126,6 +126,11 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             slave: p.slave,
             gains: p.bilateral_gains(),
             align_rate_rad_s: ALIGN_RATE_RAD_S,
+            hand_off: p.hand_off.map(|h| HandOff {
+                release_torque_nm: h.torque_nm,
+                release_cycles: (h.after_s * loop_hz).ceil().max(1.0) as u32,
+                grip_torque_nm: h.grip_torque_nm,
+            }),
         })
         .collect();
     let damping = match cfg.safety.stop_mode {

@@ -15,7 +15,8 @@ pub mod sched;
 pub use rtobd_core::{controller, safety};
 
 pub use controller::{
-    exact_axis_spec, AxisOutput, AxisSpec, Controller, IdentifyCommand, Mode, PairSpec, StopSpec,
+    exact_axis_spec, AxisOutput, AxisSpec, Controller, HandOff, IdentifyCommand, Mode, PairSpec,
+    StopSpec,
 };
 pub use cycle::{
     Command, CommandRefusal, CommandRequest, Cycle, CycleConfig, Event, LoopStats, NoTelemetry,
