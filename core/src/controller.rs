@@ -597,12 +597,31 @@ mod tests {
         }
 
         fn step(&mut self) {
+            self.step_pushed(false);
+        }
+
+        /// One cycle with, if `pushed`, a hand pushing the master (axis 0) forward with
+        /// 15 mN*m (above stiction).
+        fn step_pushed(&mut self, pushed: bool) {
             let theta: Vec<Option<f64>> =
                 self.plants.iter().map(|p| Some(p.encoder_rad())).collect();
             self.ctl.step(&theta, &mut self.out);
             let n = NominalParams::paper_default();
-            for (p, o) in self.plants.iter_mut().zip(&self.out) {
-                p.advance(o.current_a, 1e-3, &Environment::default(), &n);
+            let push = Environment {
+                disturbance: Disturbance::Periodic {
+                    amplitude_nm: -0.015,
+                    frequency_hz: 1e-9,
+                    phase_rad: std::f64::consts::FRAC_PI_2,
+                },
+                ..Environment::default()
+            };
+            for (i, (p, o)) in self.plants.iter_mut().zip(&self.out).enumerate() {
+                let env = if i == 0 && pushed {
+                    push
+                } else {
+                    Environment::default()
+                };
+                p.advance(o.current_a, 1e-3, &env, &n);
             }
         }
     }
@@ -674,50 +693,23 @@ mod tests {
     #[test]
     fn the_clutch_holds_the_slave_and_release_keeps_the_offset() {
         let mut rig = Rig::new([0.0, 0.0], &[pair()]);
-        let n = NominalParams::paper_default();
-        // A hand pushing the master forward with 15 mN*m (above stiction), or nothing.
-        let push = |on: bool| Environment {
-            disturbance: if on {
-                Disturbance::Periodic {
-                    amplitude_nm: -0.015,
-                    frequency_hz: 1e-9,
-                    phase_rad: std::f64::consts::FRAC_PI_2,
-                }
-            } else {
-                Disturbance::None
-            },
-            ..Environment::default()
-        };
-        let step = |rig: &mut Rig, pushed: bool| {
-            let theta: Vec<Option<f64>> =
-                rig.plants.iter().map(|p| Some(p.encoder_rad())).collect();
-            rig.ctl.step(&theta, &mut rig.out);
-            for (i, (p, o)) in rig.plants.iter_mut().zip(&rig.out).enumerate() {
-                let env = if i == 0 {
-                    push(pushed)
-                } else {
-                    Environment::default()
-                };
-                p.advance(o.current_a, 1e-3, &env, &n);
-            }
-        };
         rig.ctl.set_mode(Mode::Bilateral);
         for _ in 0..500 {
-            step(&mut rig, false);
+            rig.step_pushed(false);
         }
         // (Bilateral control has no position reference: the pair drifts under gravity,
         // the neutrally stable drift of the paper's scheme, until the clutch holds it.)
         rig.ctl.set_clutch(true);
         assert!(rig.ctl.clutch());
         for _ in 0..100 {
-            step(&mut rig, false);
+            rig.step_pushed(false);
         }
         let (m0, s0) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
         for _ in 0..300 {
-            step(&mut rig, true);
+            rig.step_pushed(true);
         }
         for _ in 0..200 {
-            step(&mut rig, false);
+            rig.step_pushed(false);
         }
         let (m1, s1) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
         assert!(m1 - m0 > 2.0, "the master moved freely: {} rad", m1 - m0);
@@ -729,7 +721,7 @@ mod tests {
         rig.ctl.set_clutch(false);
         let mut peak = 0.0_f64;
         for _ in 0..300 {
-            step(&mut rig, false);
+            rig.step_pushed(false);
             peak = peak.max(rig.out[1].current_a.abs());
         }
         let s2 = rig.plants[1].encoder_rad();
@@ -742,10 +734,10 @@ mod tests {
         // Bilateral again with the offset kept: the master's next motion moves the slave.
         let m2 = rig.plants[0].encoder_rad();
         for _ in 0..300 {
-            step(&mut rig, true);
+            rig.step_pushed(true);
         }
         for _ in 0..500 {
-            step(&mut rig, false);
+            rig.step_pushed(false);
         }
         let (m3, s3) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
         assert!(m3 - m2 > 0.5, "the master moved {} rad", m3 - m2);
@@ -763,37 +755,10 @@ mod tests {
     /// resumes bilateral control with the offset kept: the slave follows the next motion.
     #[test]
     fn a_master_left_alone_ends_in_hold_and_a_grip_resumes() {
-        let n = NominalParams::paper_default();
         let hand_off = HandOff {
             release_torque_nm: 0.004,
             release_cycles: 300,
             grip_torque_nm: 0.008,
-        };
-        // A hand pushing the master forward with 15 mN*m, or nothing.
-        let push = |on: bool| Environment {
-            disturbance: if on {
-                Disturbance::Periodic {
-                    amplitude_nm: -0.015,
-                    frequency_hz: 1e-9,
-                    phase_rad: std::f64::consts::FRAC_PI_2,
-                }
-            } else {
-                Disturbance::None
-            },
-            ..Environment::default()
-        };
-        let step = |rig: &mut Rig, pushed: bool| {
-            let theta: Vec<Option<f64>> =
-                rig.plants.iter().map(|p| Some(p.encoder_rad())).collect();
-            rig.ctl.step(&theta, &mut rig.out);
-            for (i, (p, o)) in rig.plants.iter_mut().zip(&rig.out).enumerate() {
-                let env = if i == 0 {
-                    push(pushed)
-                } else {
-                    Environment::default()
-                };
-                p.advance(o.current_a, 1e-3, &env, &n);
-            }
         };
         let drift_after_letting_go = |detect: bool| {
             let mut spec = pair();
@@ -801,16 +766,16 @@ mod tests {
             let mut rig = Rig::new([0.3, 0.3], &[spec]);
             rig.ctl.set_mode(Mode::Bilateral);
             for _ in 0..300 {
-                step(&mut rig, true);
+                rig.step_pushed(true);
             }
             assert!(!rig.ctl.handed_off(0), "held by the hand");
             for _ in 0..1000 {
-                step(&mut rig, false);
+                rig.step_pushed(false);
             }
             let held = rig.ctl.handed_off(0);
             let (m0, s0) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
             for _ in 0..2000 {
-                step(&mut rig, false);
+                rig.step_pushed(false);
             }
             let (m1, s1) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
             (held, (m1 - m0).abs().max((s1 - s0).abs()), rig)
@@ -826,7 +791,7 @@ mod tests {
         // A grip resumes; the slave follows the master's next motion by the same amount.
         let (m2, s2) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
         for _ in 0..300 {
-            step(&mut rig, true);
+            rig.step_pushed(true);
         }
         assert!(!rig.ctl.handed_off(0), "the grip resumed bilateral control");
         let (m3, s3) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
