@@ -398,17 +398,17 @@ impl Controller {
                     .flatten()
                     .unwrap_or_else(|| axes[a].last_theta_rad())
             };
-            let gravity = arm.gravity_motor_nm(theta);
+            let q = arm.urdf_angles_rad(theta);
+            let gravity = arm.gravity_motor_nm(&q);
             let inertia = arm
                 .dob_inertia_follows_posture
-                .then(|| arm.motor_inertias_kg_m2(&arm.urdf_angles_rad(theta)));
+                .then(|| arm.motor_inertias_kg_m2(&q));
             if arm.rtob_dynamics {
                 let all_fresh = periods == 1
                     && arm
                         .joint_axes()
                         .iter()
                         .all(|j| matches!(theta_rad.get(j.axis), Some(Some(_))));
-                let q = arm.urdf_angles_rad(theta);
                 if let Some(s) = run.motion.update(all_fresh.then_some(&q), self.period_s) {
                     let total = arm.model_motor_nm(&s.q_rad, &s.qd_rad_s, &s.qdd_rad_s2);
                     for ((i, t), g) in run

@@ -158,11 +158,10 @@ impl ArmCoupling {
         self.model.tip_wrench(&q, &load)
     }
 
-    /// Gravity torque at each joint's motor, N*m (chain order), for motor angles given
-    /// per axis by `theta_of_axis`. Real-time safe.
-    pub fn gravity_motor_nm(&self, theta_of_axis: impl Fn(usize) -> f64) -> JointArray {
-        let q = self.urdf_angles_rad(theta_of_axis);
-        let mut g = self.model.gravity_torques_nm(&q);
+    /// Gravity torque at each joint's motor, N*m (chain order), for URDF angles `q_rad`
+    /// ([`Self::urdf_angles_rad`]). Real-time safe.
+    pub fn gravity_motor_nm(&self, q_rad: &JointArray) -> JointArray {
+        let mut g = self.model.gravity_torques_nm(q_rad);
         for (gi, j) in g.iter_mut().zip(self.joint_axes()) {
             *gi = j.motor_torque_nm(*gi);
         }
