@@ -14,6 +14,7 @@
 //! truth at the sampling instant: every joint's external torque, and the wall's force on
 //! the tip.
 
+use super::rms_and_peak;
 use crate::config::Config;
 use crate::control::ArmCoupling;
 use crate::daemon::lifecycle::bring_up;
@@ -226,36 +227,32 @@ impl ArmMetrics {
     /// Statistics from `settle_s` into bilateral control on.
     pub fn of(t: &ArmTrace, settle_s: f64) -> Self {
         let skip = (settle_s / t.period_s).round() as usize;
-        let rms = |v: &mut dyn Iterator<Item = f64>| {
-            let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-            if n == 0 {
-                f64::NAN
-            } else {
-                (s / n as f64).sqrt()
-            }
-        };
-        let axes = t.rtob_nm.len();
-        let mut err = Vec::with_capacity(axes);
-        let mut target = Vec::with_capacity(axes);
-        for a in 0..axes {
-            let e = &t.rtob_nm[a];
-            let r = &t.rtob_true_nm[a];
-            err.push(rms(&mut e.iter().zip(r).skip(skip).map(|(e, r)| e - r)));
-            target.push(rms(&mut r.iter().skip(skip).copied()));
-        }
+        let zeros = vec![0.0; t.t_s.len()];
+        let rms = |estimate: &[f64], truth: &[f64]| rms_and_peak(estimate, truth, skip).0;
+        let err: Vec<f64> = t
+            .rtob_nm
+            .iter()
+            .zip(&t.rtob_true_nm)
+            .map(|(e, r)| rms(e, r))
+            .collect();
+        let target = t.rtob_true_nm.iter().map(|r| rms(r, &zeros)).collect();
         let pct = err
             .iter()
             .zip(&t.rated_motor_nm)
             .map(|(e, r)| 100.0 * e / r)
             .collect();
-        let norm = |f: &[f64; 3]| Vector3::from(*f).norm();
-        let tip_err = rms(&mut t
+        let tip_err: Vec<f64> = t
             .tip_force_n
             .iter()
             .zip(&t.tip_force_true_n)
-            .skip(skip)
-            .map(|(e, r)| (Vector3::from(*e) - Vector3::from(*r)).norm()));
-        let tip_true = rms(&mut t.tip_force_true_n.iter().skip(skip).map(norm));
+            .map(|(e, r)| (Vector3::from(*e) - Vector3::from(*r)).norm())
+            .collect();
+        let tip_true: Vec<f64> = t
+            .tip_force_true_n
+            .iter()
+            .map(|f| Vector3::from(*f).norm())
+            .collect();
+        let (tip_err, tip_true) = (rms(&tip_err, &zeros), rms(&tip_true, &zeros));
         let max_swing_rad = t
             .q_rad
             .iter()
