@@ -9,7 +9,6 @@ use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::NodeId;
 use crate::drive::{AnyDrive, ProtocolKind};
 use crate::model::arm::MAX_ARM_JOINTS;
-use crate::model::GravityModel;
 use crate::rt::{
     AxisLimits, AxisSpec, CommandRequest, Controller, Cycle, CycleConfig, Event, HandOff, Mode,
     PairSpec, StopSpec, Telemetry,
@@ -84,10 +83,11 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
         let rtob = a.rtob_model();
         // Hold commands torque in nominal-K_t units (the drive converts with K_tn); the
         // identified gravity is in true N*m when K_t was identified: rescale.
-        let hold_gravity = a.identified.gravity.map(|g| GravityModel {
-            amplitude_motor_nm: g.amplitude_motor_nm * a.nominal.torque_constant_nm_per_a
-                / rtob.torque_constant_nm_per_a,
-            ..g
+        let hold_gravity = a.identified.gravity.map(|g| {
+            g.in_nominal_units(
+                a.nominal.torque_constant_nm_per_a,
+                rtob.torque_constant_nm_per_a,
+            )
         });
         axes.push(AxisSpec {
             observer: a.observer_config(),

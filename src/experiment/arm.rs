@@ -474,12 +474,10 @@ fn per_joint_parts(parts: &mut CycleParts, q0: &[JointArray]) {
             spec.rtob_model.inertia_kg_m2 =
                 j.rotor_inertia_kg_m2 + j.ratio * j.ratio / j.efficiency * mass[k][k];
             spec.rtob_model.gravity = Some(model);
-            spec.hold_gravity = Some(GravityModel {
-                amplitude_motor_nm: model.amplitude_motor_nm
-                    * spec.nominal.torque_constant_nm_per_a
-                    / spec.rtob_model.torque_constant_nm_per_a,
-                ..model
-            });
+            spec.hold_gravity = Some(model.in_nominal_units(
+                spec.nominal.torque_constant_nm_per_a,
+                spec.rtob_model.torque_constant_nm_per_a,
+            ));
         }
     }
 }

@@ -118,6 +118,15 @@ impl GravityModel {
         }
     }
 
+    /// The same model in nominal-`K_t` units, what gravity hold commands (the drive turns
+    /// a torque into current with `K_tn`), from physical N*m with the identified `K_t`.
+    pub fn in_nominal_units(&self, nominal_nm_per_a: f64, identified_nm_per_a: f64) -> Self {
+        Self {
+            amplitude_motor_nm: self.amplitude_motor_nm * nominal_nm_per_a / identified_nm_per_a,
+            ..*self
+        }
+    }
+
     /// Gravity torque at the motor for motor angle `theta_motor_rad`, N*m. Real-time safe.
     pub fn torque_motor_nm(&self, theta_motor_rad: f64) -> f64 {
         self.amplitude_motor_nm * (self.ratio * theta_motor_rad + self.offset_rad).cos()
