@@ -1,8 +1,11 @@
 //! Test publisher: stands in for rtobd on the shared-memory interface.
 //!
 //! Publishes a counting `EstimateSample` at `--rate` Hz (default 1000) and a
-//! `StatusSample` at 10 Hz for `--duration` seconds (default 5), on the default services
-//! or `--service NAME` (`NAME/event`; status on `NAME/status`, `NAME/status/event`).
+//! `StatusSample` at 10 Hz for `--duration` seconds (default 5) or `--samples N` estimate
+//! samples, on the default services or `--service NAME` (`NAME/event`; status on
+//! `NAME/status`, `NAME/status/event`). `--wait-readers N` waits (up to 60 s) until N
+//! estimate readers are registered before the first sample, so a test that starts its
+//! readers first can expect every sample, however slowly the readers start.
 //! Axis k carries `position_rad = cycle + k/8`, `rtob_nm = 0.1*(k+1)*sin(2*pi*0.5*t)`.
 //!
 //! ```text
@@ -30,6 +33,8 @@ fn main() -> anyhow::Result<()> {
     let mut rate_hz = 1000.0f64;
     let mut axes = 2usize;
     let mut service: Option<String> = None;
+    let mut samples: Option<u64> = None;
+    let mut wait_readers = 0usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || {
@@ -41,8 +46,11 @@ fn main() -> anyhow::Result<()> {
             "--rate" => rate_hz = v()?.parse()?,
             "--axes" => axes = v()?.parse::<usize>()?.clamp(1, MAX_AXES),
             "--service" => service = Some(v()?),
+            "--samples" => samples = Some(v()?.parse()?),
+            "--wait-readers" => wait_readers = v()?.parse()?,
             _ => anyhow::bail!(
-                "usage: publish_dummy [--duration S] [--rate HZ] [--axes N] [--service NAME]"
+                "usage: publish_dummy [--duration S | --samples N] [--rate HZ] [--axes N] \
+                 [--service NAME] [--wait-readers N]"
             ),
         }
     }
@@ -53,17 +61,35 @@ fn main() -> anyhow::Result<()> {
     let mut estimates = EstimatePublisher::new(&names[0])?;
     let mut status = StatusPublisher::new(&names[1])?;
 
+    let waiting_since = Instant::now();
+    while estimates.readers() < wait_readers {
+        if waiting_since.elapsed() > Duration::from_secs(60) {
+            anyhow::bail!(
+                "publish_dummy: {} of {wait_readers} readers on {} after 60 s",
+                estimates.readers(),
+                names[0]
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let status_every = ((rate_hz / 10.0).round() as u64).max(1);
     let start = Instant::now();
     let t0_ns = monotonic_ns();
     let mut next = start;
     let mut cycle = 0u64;
+    let length = samples.map_or(format!("{duration_s} s"), |n| format!("{n} samples"));
     eprintln!(
-        "publish_dummy: {} at {rate_hz} Hz, {axes} axes, {duration_s} s",
-        names[0]
+        "publish_dummy: {} at {rate_hz} Hz, {axes} axes, {length}, {} readers",
+        names[0],
+        estimates.readers()
     );
-    while start.elapsed().as_secs_f64() < duration_s {
+    let more = |cycle: u64| match samples {
+        Some(n) => cycle < n,
+        None => start.elapsed().as_secs_f64() < duration_s,
+    };
+    while more(cycle) {
         let now_ns = monotonic_ns();
         let t = (now_ns - t0_ns) as f64 * 1e-9;
         let mut s = EstimateSample {

@@ -147,17 +147,20 @@ readers() {
     local who=$1 rows
     ct rm -f "/tmp/rtob-log-$who.csv"
     if [ "$who" = root ]; then
-        ct timeout 10 rtob-log --duration 3 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
+        ct timeout 30 rtob-log --samples 3000 --duration 20 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
     else
-        ct runuser -u "$who" -- timeout 10 rtob-log --duration 3 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
+        ct runuser -u "$who" -- timeout 30 rtob-log --samples 3000 --duration 20 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
     fi
-    rows=$(ct sh -c "test -f /tmp/rtob-log-$who.csv && tail -n +2 /tmp/rtob-log-$who.csv | wc -l || echo 0")
+    # Rows, and the cycles they span (equal when no sample was lost in between).
+    rows=$(ct sh -c "test -f /tmp/rtob-log-$who.csv && awk -F, 'NR == 2 {f = \$3} END {print NR - 1 \" \" (NR > 1 ? \$3 - f + 1 : 0)}' /tmp/rtob-log-$who.csv || echo '0 0'")
     echo "$rows"
 }
+# rtob-log stops after 3000 samples (20 s is only a timeout), so the count does not depend
+# on how long the reader took to start.
 rows=$(readers rtobd)
-[ "$rows" -ge 2700 ] && pass telemetry "reader as rtobd: $rows samples in 3 s at 1 kHz" \
-    || fail telemetry "reader as rtobd: $rows samples in 3 s at 1 kHz (expected about 3000)"
-printf '  KNOWN %-12s %s\n' telemetry "reader as root (another user): $(readers root) samples in 3 s (cross-user readers: telemetry issue, open)"
+[ "$rows" = "3000 3000" ] && pass telemetry "reader as rtobd: 3000 of 3000 samples, consecutive cycles" \
+    || fail telemetry "reader as rtobd: rows and cycle span '$rows', expected '3000 3000' within 20 s"
+printf '  KNOWN %-12s %s\n' telemetry "reader as root (another user): rows and cycle span $(readers root) of 3000 samples within 20 s (cross-user readers: telemetry issue, open)"
 
 ct kill -STOP "$pid"
 took=$(wait_for_restart "$pid" 20)

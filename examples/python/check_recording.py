@@ -2,9 +2,10 @@
 """Check an rtob-log recording with independent readers: the `mcap` package (with CRC
 validation) for the MCAP file and the csv module for the CSV file.
 
-    python check_recording.py REC.mcap REC.csv [--min-estimates N]
+    python check_recording.py REC.mcap REC.csv [--estimates N]
 
-Exits non-zero, with a reason, on any inconsistency.
+Exits non-zero, with a reason, on any inconsistency. With --estimates N the recording must
+hold exactly N estimate messages with consecutive cycles (no sample lost).
 """
 
 import argparse
@@ -15,7 +16,7 @@ import sys
 from mcap.reader import make_reader
 
 
-def check_mcap(path: str, min_estimates: int) -> list:
+def check_mcap(path: str, estimates) -> list:
     counts = {}
     cycles = []
     with open(path, "rb") as f:
@@ -44,7 +45,11 @@ def check_mcap(path: str, min_estimates: int) -> list:
         status_only = sum(1 for _ in make_reader(f).iter_messages(topics=["/rtobd/status"]))
     assert status_only == counts.get("/rtobd/status", 0), (status_only, counts)
     n = counts.get("/rtobd/estimate", 0)
-    assert n >= min_estimates, f"only {n} estimate messages"
+    assert n >= 1, "no estimate message"
+    if estimates is not None:
+        assert n == estimates, f"{n} estimate messages, expected {estimates}"
+        gaps = [(a, b) for a, b in zip(cycles, cycles[1:]) if b != a + 1]
+        assert not gaps, f"cycles not consecutive, first gaps {gaps[:5]}"
     assert stats.message_count == sum(counts.values()), (stats.message_count, counts)
     assert cycles == sorted(cycles), "estimate cycles not increasing"
     print(
@@ -72,10 +77,10 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("mcap")
     ap.add_argument("csv")
-    ap.add_argument("--min-estimates", type=int, default=1)
+    ap.add_argument("--estimates", type=int, default=None)
     a = ap.parse_args()
     try:
-        cycles = check_mcap(a.mcap, a.min_estimates)
+        cycles = check_mcap(a.mcap, a.estimates)
         check_csv(a.csv, cycles)
     except AssertionError as e:
         print(f"FAILED: {e}", file=sys.stderr)

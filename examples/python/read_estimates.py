@@ -3,7 +3,10 @@
 second, the sample rate, cycle-counter drops and the latest RTOB value of every axis.
 
     python3 -m venv .venv && .venv/bin/pip install -r examples/python/requirements.txt
-    .venv/bin/python examples/python/read_estimates.py [--service rtobd/estimate] [--duration S]
+    .venv/bin/python examples/python/read_estimates.py [--service rtobd/estimate] \
+        [--duration S] [--samples N]
+
+On exit it prints `total N samples, drops D, last cycle C` to stderr.
 
 The ctypes structures mirror src/ipc/messages.rs byte for byte; iceoryx2 refuses to
 connect if the type name, size or alignment differ from the publisher's.
@@ -98,6 +101,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--service", default="rtobd/estimate", help="publish-subscribe service")
     ap.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    ap.add_argument("--samples", type=int, default=None, help="stop after N samples")
     args = ap.parse_args()
 
     iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)  # IOX2_LOG_LEVEL overrides
@@ -114,12 +118,14 @@ def main() -> int:
     last_cycle = None
     latest = None
     try:
-        while args.duration is None or time.monotonic() - start < args.duration:
+        while (args.duration is None or time.monotonic() - start < args.duration) and (
+            args.samples is None or total < args.samples
+        ):
             try:
                 listener.timed_wait(iox2.Duration.from_millis(100))
             except iox2.ListenerWaitError:
                 pass  # interrupted by a signal: fall through and check for samples
-            while True:
+            while args.samples is None or total < args.samples:
                 sample = subscriber.receive()
                 if sample is None:
                     break
@@ -147,7 +153,7 @@ def main() -> int:
                 window, count = now, 0
     except KeyboardInterrupt:
         pass
-    print(f"total {total} samples, drops {drops}", file=sys.stderr)
+    print(f"total {total} samples, drops {drops}, last cycle {last_cycle}", file=sys.stderr)
     return 0
 
 

@@ -21,19 +21,25 @@ bin=${CARGO_TARGET_DIR:-target}/release
 
 svc="rtobd-e2e/$$"
 out=$(mktemp -d)
-"$VENV/bin/python" examples/python/read_estimates.py --service "$svc" --duration 4 >"$out/py.txt" 2>"$out/py.err" &
+samples=3000
+# The readers stop after exactly $samples samples (60 s is only a timeout) and the
+# publisher waits until both are registered, so no step depends on how fast this host
+# starts a process.
+"$VENV/bin/python" examples/python/read_estimates.py --service "$svc" --samples $samples \
+    --duration 60 >"$out/py.txt" 2>"$out/py.err" &
 py=$!
-"$bin/rtob-log" --service "$svc" --status-service "$svc/status" --duration 4 \
-    --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
+"$bin/rtob-log" --service "$svc" --status-service "$svc/status" --samples $samples \
+    --duration 60 --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
 log=$!
-sleep 0.7  # both readers are up; whoever came first created the services
-"$bin/examples/publish_dummy" --service "$svc" --duration 3 --axes 2
+"$bin/examples/publish_dummy" --service "$svc" --samples $samples --wait-readers 2 --axes 2
 wait "$py" "$log"
 
-cat "$out/py.txt" "$out/log.txt"
-# Python saw the 1 kHz stream with no drops and the RTOB values of both axes.
-grep -Eq '^ *(9[5-9][0-9]|10[0-4][0-9])\.[0-9] samples/s  drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9. ]+ [-+0-9. ]+\]' "$out/py.txt"
-"$VENV/bin/python" examples/python/check_recording.py "$out/rec.mcap" "$out/rec.csv" --min-estimates 2900
+cat "$out/py.txt" "$out/py.err" "$out/log.txt"
+# Python got every sample (consecutive cycles 0..samples-1) and the RTOB values of both
+# axes in bilateral mode.
+grep -q "^total $samples samples, drops 0, last cycle $((samples - 1))$" "$out/py.err"
+grep -Eq 'drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9.]+ [-+0-9.]+\]' "$out/py.txt"
+"$VENV/bin/python" examples/python/check_recording.py "$out/rec.mcap" "$out/rec.csv" --estimates $samples
 "$bin/rtob-log" --plot "$out/rec.csv" --out "$out/png"
 test -s "$out/png/axis0.png" && test -s "$out/png/rtob.png"
 rm -rf "$out"

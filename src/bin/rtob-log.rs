@@ -17,12 +17,12 @@ use std::time::{Duration, Instant};
 /// Record rtobd's shared-memory estimates and status to CSV and MCAP, with a live
 /// rate/drop line; or plot a CSV recording.
 ///
-/// Recording (the default; stops after --duration or on Ctrl-C / SIGTERM). Without --csv
-/// and --mcap only the live line is shown (a monitor). The live line on stderr, once a
-/// second: samples/s over the last second, samples so far, drops (gaps in the cycle
-/// counter: samples the daemon published that this reader lost), restarts (the cycle
-/// counter went backwards: the daemon restarted), and the latest status (mode, faults,
-/// overruns).
+/// Recording (the default; stops after --duration, after --samples, or on Ctrl-C /
+/// SIGTERM). Without --csv and --mcap only the live line is shown (a monitor). The live
+/// line on stderr, once a second: samples/s over the last second, samples so far, drops
+/// (gaps in the cycle counter: samples the daemon published that this reader lost),
+/// restarts (the cycle counter went backwards: the daemon restarted), and the latest
+/// status (mode, faults, overruns).
 #[derive(Debug, Default, clap::Parser)]
 #[command(name = "rtob-log", version)]
 struct Options {
@@ -48,6 +48,10 @@ struct Options {
     /// Stop after S seconds (decimal allowed) [default: until Ctrl-C].
     #[arg(long, value_name = "S", value_parser = positive_duration)]
     duration: Option<Duration>,
+    /// Stop after N estimate samples (with --duration: whichever comes first), so a
+    /// recording of a known stream has a known length whatever the start-up delay.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    samples: Option<u64>,
     /// Number of axes in the CSV [default: the axis count of the first sample].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=MAX_AXES as i64))]
     axes: Option<u16>,
@@ -272,7 +276,7 @@ fn record(o: &Options) -> Result<()> {
     let mut warned_silent = false;
     while !STOP.load(Ordering::Relaxed) {
         let now = Instant::now();
-        if deadline.is_some_and(|d| now >= d) {
+        if deadline.is_some_and(|d| now >= d) || o.samples.is_some_and(|n| total >= n) {
             break;
         }
         if total == 0 && !warned_silent && start.elapsed() >= Duration::from_secs(2) {
@@ -287,7 +291,8 @@ fn record(o: &Options) -> Result<()> {
             (d - now).min(Duration::from_millis(100))
         });
         estimates.wait(slice);
-        while let Some(s) = estimates.receive() {
+        while o.samples.is_none_or(|n| total < n) {
+            let Some(s) = estimates.receive() else { break };
             tracker.observe(s.cycle);
             rec.estimate(&s)?;
             total += 1;
@@ -354,12 +359,14 @@ mod tests {
     #[test]
     fn parses_every_option() {
         let o = parse_args(args(
-            "--csv a.csv --mcap b.mcap --duration 2.5 --axes 3 --service x/y --status-service z",
+            "--csv a.csv --mcap b.mcap --duration 2.5 --samples 7 --axes 3 --service x/y \
+             --status-service z",
         ))
         .unwrap();
         assert_eq!(o.csv, Some("a.csv".into()));
         assert_eq!(o.mcap, Some("b.mcap".into()));
         assert_eq!(o.duration, Some(Duration::from_millis(2500)));
+        assert_eq!(o.samples, Some(7));
         assert_eq!(o.axes, Some(3u16));
         assert_eq!(o.service.as_deref(), Some("x/y"));
         assert_eq!(o.status_service.as_deref(), Some("z"));
@@ -373,6 +380,8 @@ mod tests {
             "--duration",
             "--duration -1",
             "--duration x",
+            "--samples 0",
+            "--samples -3",
             "--axes 0",
             "--axes 17",
             "--plot r.csv",
@@ -391,6 +400,7 @@ mod tests {
             "--csv",
             "--mcap",
             "--duration",
+            "--samples",
             "--axes",
             "--service",
             "--status-service",

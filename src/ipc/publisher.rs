@@ -177,6 +177,13 @@ impl<T: Topic> SamplePublisher<T> {
         self.node.try_cleanup_dead_nodes().cleanups
     }
 
+    /// **Real-time safe** (a read of shared memory). Readers registered with the service
+    /// now; a reader that registered is reached by the next [`publish`](Self::publish),
+    /// which is what a test publisher waits for before its first sample.
+    pub fn readers(&self) -> usize {
+        self.data.dynamic_config().number_of_subscribers()
+    }
+
     /// **Real-time safe.** Counters since creation.
     pub fn stats(&self) -> PublishStats {
         self.stats
