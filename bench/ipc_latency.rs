@@ -137,7 +137,7 @@ fn cost_in_cycle() {
     let mut ns = Vec::with_capacity(CALLS);
     for cycle in 0..CALLS as u64 {
         let t0 = now_ns();
-        telemetry.on_cycle(cycle, t0, Mode::Hold, 0, &axes);
+        telemetry.on_cycle(cycle, t0, Mode::Hold, 0, &axes, &[]);
         ns.push(now_ns() - t0);
         if cycle % 100 == 0 {
             // Leave the publisher thread time to drain, as at a real loop rate.

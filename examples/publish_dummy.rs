@@ -6,15 +6,17 @@
 //! `NAME/status`, `NAME/status/event`). `--wait-readers N` waits (up to 60 s) until N
 //! estimate readers are registered before the first sample, so a test that starts its
 //! readers first can expect every sample, however slowly the readers start.
-//! Axis k carries `position_rad = cycle + k/8`, `rtob_nm = 0.1*(k+1)*sin(2*pi*0.5*t)`.
+//! Axis k carries `position_rad = cycle + k/8`, `rtob_nm = 0.1*(k+1)*sin(2*pi*0.5*t)`;
+//! with `--arms N`, arm k's tip force (base frame) is `(k+1) * [1, -0.5, sin(2*pi*0.5*t)]`
+//! N, valid, and its torque zero (not recoverable, as on a 3-joint arm).
 //!
 //! ```text
 //! cargo run --release --example publish_dummy -- --duration 10 --axes 2
 //! ```
 
 use rtobd::ipc::{
-    AxisEstimate, EstimatePublisher, EstimateSample, Mode, StatusPublisher, StatusSample,
-    ESTIMATE_SERVICE, MAX_AXES, STATUS_SERVICE,
+    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, Mode, StatusPublisher,
+    StatusSample, ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE, TIP_FORCE_VALID,
 };
 use std::time::{Duration, Instant};
 
@@ -32,6 +34,7 @@ fn main() -> anyhow::Result<()> {
     let mut duration_s = 5.0f64;
     let mut rate_hz = 1000.0f64;
     let mut axes = 2usize;
+    let mut arms = 0usize;
     let mut service: Option<String> = None;
     let mut samples: Option<u64> = None;
     let mut wait_readers = 0usize;
@@ -45,12 +48,13 @@ fn main() -> anyhow::Result<()> {
             "--duration" => duration_s = v()?.parse()?,
             "--rate" => rate_hz = v()?.parse()?,
             "--axes" => axes = v()?.parse::<usize>()?.clamp(1, MAX_AXES),
+            "--arms" => arms = v()?.parse::<usize>()?.min(MAX_ARMS),
             "--service" => service = Some(v()?),
             "--samples" => samples = Some(v()?.parse()?),
             "--wait-readers" => wait_readers = v()?.parse()?,
             _ => anyhow::bail!(
                 "usage: publish_dummy [--duration S | --samples N] [--rate HZ] [--axes N] \
-                 [--service NAME] [--wait-readers N]"
+                 [--arms N] [--service NAME] [--wait-readers N]"
             ),
         }
     }
@@ -94,6 +98,7 @@ fn main() -> anyhow::Result<()> {
         let t = (now_ns - t0_ns) as f64 * 1e-9;
         let mut s = EstimateSample {
             axis_count: axes as u32,
+            arm_count: arms as u32,
             cycle,
             monotonic_ns: now_ns,
             mode: Mode::Bilateral.as_u32(),
@@ -112,6 +117,16 @@ fn main() -> anyhow::Result<()> {
                 torque_cmd_nm: -rtob,
             };
         }
+        let wave = (std::f64::consts::TAU * 0.5 * t).sin();
+        for (k, a) in s.arms[..arms].iter_mut().enumerate() {
+            let scale = (k + 1) as f64;
+            *a = ArmEstimate {
+                force_base_n: [scale, -0.5 * scale, scale * wave],
+                force_tool_n: [scale, -0.5 * scale, scale * wave],
+                valid: TIP_FORCE_VALID,
+                ..ArmEstimate::default()
+            };
+        }
         let _ = estimates.publish(&s);
         if cycle.is_multiple_of(status_every) {
             let st = StatusSample {
@@ -127,10 +142,15 @@ fn main() -> anyhow::Result<()> {
             let _ = status.publish(&st);
         }
         cycle += 1;
+        // Missed periods are skipped, as the daemon does: after a stall the next sample
+        // comes one period later, never a burst that would overflow the readers' buffers
+        // (the counter counts samples, so readers still see consecutive cycles).
         next += period;
         let now = Instant::now();
         if next > now {
             std::thread::sleep(next - now);
+        } else {
+            next = now;
         }
     }
     let st = estimates.stats();

@@ -85,7 +85,9 @@ systemd-nspawn -q -D "$root" -b --register=no --keep-unit --machine="$machine" \
     --capability=CAP_IPC_LOCK,CAP_SYS_NICE,CAP_NET_ADMIN >"$work/console.log" 2>&1 &
 nspawn_pid=$!
 leader=
-for _ in $(seq 300); do
+# Up to 120 s: a container that is still starting on a slow machine is waited for, never
+# skipped; only one that cannot boot at all (nspawn exited) is a skip.
+for _ in $(seq 1200); do
     for child in $(ps -o pid= --ppid "$nspawn_pid" 2>/dev/null); do
         [ "$(cat "/proc/$child/comm" 2>/dev/null)" = systemd ] && leader=$child
     done
@@ -93,7 +95,10 @@ for _ in $(seq 300); do
     kill -0 "$nspawn_pid" 2>/dev/null || break
     sleep 0.1
 done
-if [ -z "$leader" ]; then
+if [ -z "$leader" ] && kill -0 "$nspawn_pid" 2>/dev/null; then
+    fail boot "the container's systemd did not appear within 120 s: $(tail -5 "$work/console.log" | tr '\n' ';')"
+    exit 1
+elif [ -z "$leader" ]; then
     echo "SKIPPED systemd test: this machine cannot boot a container:"
     tail -5 "$work/console.log"
     exit 77
@@ -179,6 +184,8 @@ t0=$(now_ms)
 ct systemctl stop rtobd.service
 took_ms=$(( $(now_ms) - t0 ))
 result=$(ct systemctl show -p Result --value rtobd.service)
+# journald takes the service's last lines asynchronously: flush before reading them.
+ct journalctl --sync 2>/dev/null || true
 if [ "$result" = success ] && journal | tail -20 | grep -q "drives disabled"; then
     pass stop "safe stop (drives disabled) in $took_ms ms, result $result"
 else

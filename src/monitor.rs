@@ -8,7 +8,10 @@
 //! in-memory backend. [`run`] owns the terminal and the refresh loop.
 
 use crate::ipc::record::CycleTracker;
-use crate::ipc::{fault, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber};
+use crate::ipc::{
+    fault, ArmEstimate, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber,
+    TIP_FORCE_VALID, TIP_TORQUE_VALID,
+};
 use crate::wire::MAX_AXES;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
@@ -175,9 +178,11 @@ fn bars(h: &VecDeque<f64>) -> (Vec<u64>, f64, f64) {
 /// Renders the whole view into `area` of `frame`.
 pub fn draw(frame: &mut Frame, v: &LiveView) {
     let axes = v.latest.map_or(0, |e| e.active_axes().len());
-    let [head, table, sparks, help] = Layout::vertical([
+    let arms = v.latest.map_or(0, |e| e.active_arms().len());
+    let [head, table, arm_table, sparks, help] = Layout::vertical([
         Constraint::Length(5),
         Constraint::Length(axes as u16 + 3),
+        Constraint::Length(if arms == 0 { 0 } else { arms as u16 + 3 }),
         Constraint::Min(0),
         Constraint::Length(1),
     ])
@@ -225,9 +230,55 @@ pub fn draw(frame: &mut Frame, v: &LiveView) {
                 .block(Block::default().borders(Borders::ALL).title(" axes ")),
             table,
         );
+        if arms > 0 {
+            draw_arms(frame, e.active_arms(), arm_table);
+        }
         draw_sparklines(frame, v, axes, sparks);
     }
     frame.render_widget(Paragraph::new("q, Esc or Ctrl-C: quit"), help);
+}
+
+/// Each arm's tip wrench (base frame): what the surgeon's hand should feel.
+fn draw_arms(frame: &mut Frame, arms: &[ArmEstimate], area: Rect) {
+    let xyz = |v: [f64; 3]| format!("{:+.3} {:+.3} {:+.3}", v[0], v[1], v[2]);
+    let rows = arms.iter().enumerate().map(|(k, a)| {
+        let force = if a.valid & TIP_FORCE_VALID != 0 {
+            let norm = a.force_base_n.iter().map(|f| f * f).sum::<f64>().sqrt();
+            vec![xyz(a.force_base_n), format!("{norm:.3}")]
+        } else {
+            vec!["not recoverable here".to_string(), "-".to_string()]
+        };
+        let torque = if a.valid & TIP_TORQUE_VALID != 0 {
+            xyz(a.torque_base_nm)
+        } else {
+            "-".to_string()
+        };
+        Row::new([vec![format!("arm{k}")], force, vec![torque]].concat())
+    });
+    let widths = [
+        Constraint::Length(6),
+        Constraint::Length(24),
+        Constraint::Length(8),
+        Constraint::Length(24),
+    ];
+    frame.render_widget(
+        Table::new(rows, widths)
+            .header(
+                Row::new(vec![
+                    "arm",
+                    "tip force x y z N",
+                    "|F| N",
+                    "tip torque x y z N*m",
+                ])
+                .style(Style::default().add_modifier(Modifier::BOLD)),
+            )
+            .block(
+                Block::default()
+                    .borders(Borders::ALL)
+                    .title(" instrument tips (base frame) "),
+            ),
+        area,
+    );
 }
 
 fn draw_sparklines(frame: &mut Frame, v: &LiveView, axes: usize, area: Rect) {
@@ -382,6 +433,31 @@ mod tests {
         faulted.fault_flags = fault::ESTOP;
         v.estimate(&faulted);
         assert!(screen(&v, 150, 30).contains("faults emergency stop"));
+        assert!(!screen(&v, 150, 30).contains("instrument tips"));
+    }
+
+    #[test]
+    fn shows_each_arms_tip_force_and_what_is_not_recoverable() {
+        let mut v = LiveView::new(vec!["master".into(), "slave".into()]);
+        let mut s = sample(7);
+        s.arm_count = 2;
+        s.arms[0] = ArmEstimate {
+            force_base_n: [3.0, 0.0, -4.0],
+            valid: TIP_FORCE_VALID,
+            ..ArmEstimate::default()
+        };
+        v.estimate(&s);
+        let text = screen(&v, 150, 30);
+        for needle in [
+            "instrument tips (base frame)",
+            "arm0",
+            "+3.000 +0.000 -4.000",
+            "5.000",
+            "arm1",
+            "not recoverable here",
+        ] {
+            assert!(text.contains(needle), "`{needle}` not on screen:\n{text}");
+        }
     }
 
     #[test]

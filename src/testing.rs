@@ -10,7 +10,7 @@
 
 use crate::bus::{CanBus, SimBus, SimBusMode};
 use crate::control::BilateralGains;
-use crate::drive::cia402::startup::{CstStartupConfig, HostLossReaction};
+use crate::drive::cia402::startup::{CstPdoMapping, CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
 use crate::drive::mit::{MitDrive, MitFlavor, MitLimits};
 use crate::drive::{AnyDrive, DriveClock};
@@ -84,6 +84,8 @@ pub struct RigBuilder {
     pub boot_time_us: u64,
     /// How long the bring-up waits for a boot-up message, ms.
     pub boot_timeout_ms: u32,
+    /// CiA 402: the PDOs the start-up plan installs and the codecs decode.
+    pub pdo_mapping: CstPdoMapping,
 }
 
 impl RigBuilder {
@@ -114,6 +116,7 @@ impl RigBuilder {
             boot_time_us: 0,
             boot_timeout_ms: 2000,
             overrun_storm: 50,
+            pdo_mapping: CstPdoMapping::Standard,
         }
     }
 
@@ -152,6 +155,7 @@ impl RigBuilder {
             rpdo_timeout_ms: self.drive_watchdog_ms,
             disable_unused_pdos: true,
             boot_timeout_ms: self.boot_timeout_ms,
+            pdo_mapping: self.pdo_mapping,
         }
     }
 
@@ -234,7 +238,8 @@ impl RigBuilder {
                             rated_mnm,
                             0.6,
                         )
-                        .expect("valid drive codec"),
+                        .expect("valid drive codec")
+                        .with_pdo_mapping(self.pdo_mapping),
                     ),
                     RigDrives::MitDamiao => AnyDrive::Mit(
                         MitDrive::new(
@@ -436,11 +441,68 @@ pub struct LoggerSummary {
 impl LoggerProcess {
     /// Start `rtob_log` (the binary) for `duration_s` seconds, as a monitor (no files).
     pub fn spawn(rtob_log: &std::path::Path, prefix: &str, duration_s: f64) -> Self {
+        Self::start(rtob_log, prefix, None, duration_s)
+    }
+
+    /// Start `rtob_log` as a monitor that stops after `samples` estimate samples, or after
+    /// `timeout_s` seconds if they do not all come (then it reports fewer).
+    pub fn spawn_samples(
+        rtob_log: &std::path::Path,
+        prefix: &str,
+        samples: u64,
+        timeout_s: f64,
+    ) -> Self {
+        Self::start(rtob_log, prefix, Some(samples), timeout_s)
+    }
+
+    fn start(
+        rtob_log: &std::path::Path,
+        prefix: &str,
+        samples: Option<u64>,
+        duration_s: f64,
+    ) -> Self {
         let mut cmd = std::process::Command::new(rtob_log);
         cmd.args(["--duration", &duration_s.to_string()])
             .args(["--service", &format!("{prefix}/estimate")])
             .args(["--status-service", &format!("{prefix}/status")]);
+        if let Some(n) = samples {
+            cmd.args(["--samples", &n.to_string()]);
+        }
         Self(ChildProcess::spawn(cmd, String::new()))
+    }
+
+    /// Waits (up to 60 s: a loaded host starts processes slowly) until it is subscribed:
+    /// `rtob-log` prints "listening on" after it created its estimate and status
+    /// subscribers, and a registered subscriber gets every sample published from then on
+    /// (history 0). Panics with its log if the line does not come.
+    pub fn wait_ready(&mut self) {
+        self.0
+            .wait_for("rtob-log: listening on", std::time::Duration::from_secs(60));
+    }
+
+    /// The drops its latest once-a-second live line reports (0 before the first one),
+    /// without waiting. Drops show once it has received a sample after a gap in the cycle
+    /// counter: what it lost in that gap is lost by then, and its summary counts it.
+    pub fn reported_drops(&mut self) -> u64 {
+        self.0
+            .drain()
+            .lines()
+            .filter(|l| l.contains("samples/s"))
+            .filter_map(|l| {
+                l.split("| drops ")
+                    .nth(1)?
+                    .split_whitespace()
+                    .next()?
+                    .parse()
+                    .ok()
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Asks it to stop (SIGTERM: it ends its run as after `--duration`, with its summary).
+    pub fn stop(&self) {
+        self.0.signal(libc::SIGTERM);
     }
 
     /// The process id (to stop and continue it).
@@ -472,7 +534,7 @@ impl LoggerProcess {
     }
 }
 
-/// The daemon's own telemetry sink for `axes` axes, publishing to the shared-memory
+/// The daemon's own telemetry sink for `axes` axes (and no arms), publishing to the shared-memory
 /// services `PREFIX/estimate` and `PREFIX/status` (with their event services) from its
 /// publisher thread, as the daemon does; the thread ends when the sink is dropped.
 pub fn shm_telemetry(
@@ -494,6 +556,7 @@ pub fn shm_telemetry(
         status_service: format!("{prefix}/status"),
         loop_rate_hz,
         axis_count: axes,
+        arm_count: 0,
         bus_load_pct: 0.0,
     };
     let (telemetry, publisher) = setup

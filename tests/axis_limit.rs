@@ -11,17 +11,19 @@ use std::time::{Duration, Instant};
 #[test]
 fn every_axis_up_to_the_limit_reaches_a_reader() {
     assert_eq!(
-        MAX_AXES, 16,
-        "the documented limit (config, sample layout v2)"
+        MAX_AXES, 64,
+        "the documented limit (config, sample layout v3, the u64 faulted-axis mask)"
     );
     let p = format!("rtobd-axis-limit-{}", std::process::id());
     let (telemetry, publisher, _) = shm_telemetry(&p, MAX_AXES, 1000);
     let mut reader = EstimateSubscriber::new(&format!("{p}/estimate")).expect("reader");
     let nodes: Vec<u8> = (1..=MAX_AXES as u8).collect();
     // Each joint starts at its own angle and holds it (gravity hold): the reader can
-    // tell the axes apart.
+    // tell the axes apart. All within 8 rad at the motor (0.1 rad at the link), where
+    // gravity, and so the sag before the hold takes over, is nearly the same.
+    let spacing_rad = 8.0 / MAX_AXES as f64;
     let mut b = RigBuilder::cia402(&nodes);
-    b.initial_theta_rad = (0..MAX_AXES).map(|k| 0.5 * k as f64).collect();
+    b.initial_theta_rad = (0..MAX_AXES).map(|k| spacing_rad * k as f64).collect();
     let mut rig = b.build_sim(telemetry);
     rig.cycle.enable_drives();
     rig.send(Command::SetMode(Mode::Hold));
@@ -51,13 +53,13 @@ fn every_axis_up_to_the_limit_reaches_a_reader() {
     assert_eq!(s.active_axes().len(), MAX_AXES);
     // The last sample is of the last cycle; every axis carries its own joint's angle
     // (to the encoder quantum and the one period between sample and truth): they all
-    // sagged alike before the hold took over, and stay 0.5 rad apart.
+    // sagged alike before the hold took over, and stay `spacing_rad` apart.
     assert_eq!(s.cycle + 1, cycles);
     let first = s.axes[0].position_rad;
     for (k, a) in s.active_axes().iter().enumerate() {
         let apart = a.position_rad - first;
         assert!(
-            (apart - 0.5 * k as f64).abs() < 0.01,
+            (apart - spacing_rad * k as f64).abs() < 0.01,
             "axis {k}: {apart} rad from axis 0"
         );
     }
@@ -92,7 +94,7 @@ fn the_configuration_refuses_one_axis_more_than_the_limit() {
     assert_eq!(e.path, "axis", "{e}");
     assert!(
         e.to_string()
-            .contains("17 [[axis]] sections given; allowed: 1 to 16"),
+            .contains("65 [[axis]] sections given; allowed: 1 to 64"),
         "{e}"
     );
 }

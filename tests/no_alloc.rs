@@ -128,3 +128,46 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
         .join()
         .expect("publisher thread ends when the cycle's channels close");
 }
+
+/// The shipped 7-DOF slave arm on the daemon's path (configuration, coupled simulated arm
+/// in lockstep, bring-up, cycle, the daemon's telemetry sink): the arm's RNEA/CRBA terms
+/// in the RTOB and its tip wrench every cycle allocate nothing in 2000 cycles of hold.
+#[test]
+fn arm_cycles_with_the_tip_wrench_do_not_allocate() {
+    use rtobd::config::Config;
+    use rtobd::daemon::lifecycle::bring_up;
+    use rtobd::daemon::setup::{cycle_parts, sim_bus};
+    use rtobd::rt::Command;
+    use rtobd::sim::SimBusMode;
+    use rtobd::testing::shm_telemetry;
+
+    let cfg = Config::load(concat!(env!("CARGO_MANIFEST_DIR"), "/config/slave-7dof.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let parts = cycle_parts(&cfg).unwrap();
+    assert_eq!(parts.arms.len(), 1);
+    let mut bus = sim_bus(&cfg, SimBusMode::Lockstep).unwrap();
+    bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns()).unwrap();
+    let (telemetry, publisher, _) = shm_telemetry(
+        &format!("rtobd-noalloc-arm-{}", std::process::id()),
+        parts.axes.len(),
+        cfg.daemon.loop_rate_hz,
+    );
+    let (commands, command_rx) = crossbeam_channel::bounded(16);
+    let (events, _event_rx) = crossbeam_channel::bounded(100_000);
+    let mut cycle = parts.build_cycle(bus, telemetry, command_rx, events);
+    cycle.enable_drives();
+    commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
+    for _ in 0..500 {
+        cycle.run_once();
+    }
+    assert!(cycle.all_enabled(), "drives did not enable");
+    let before = allocations();
+    for _ in 0..2000 {
+        cycle.run_once();
+    }
+    let after = allocations();
+    assert_eq!(cycle.mode(), Mode::Hold, "{:?}", cycle.latch());
+    assert_eq!(after - before, 0, "allocations in 2000 arm cycles");
+    drop(cycle);
+    publisher.join().unwrap();
+}

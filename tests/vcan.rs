@@ -4,8 +4,9 @@
 //! Timing in a software-emulated VM is meaningless: these check behaviour only.
 #![cfg(feature = "vcan")]
 
-use rtobd::bus::{sdo_transfer, SocketCanBus, SocketCanConfig};
+use rtobd::bus::{sdo_transfer, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::sdo::SdoRequest;
+use rtobd::drive::cia402::startup::CstPdoMapping;
 use rtobd::drive::cia402::state::PowerState;
 use rtobd::drive::cia402::NodeId;
 use rtobd::drive::{AxisStatus, DriveClock};
@@ -206,12 +207,18 @@ fn statusword(bus: &mut SocketCanBus, node: u8) -> u16 {
     data.as_u16().expect("u16 statusword")
 }
 
-/// The test rig on vcan0 for `nodes`: started up over SDO (generous SDO timeout: a
-/// simulated drive in the emulated VM answers late), then the cycle, drives not yet
-/// enabled. Counts one period per SYNC (vcan-sim's clock is locked to it); limits and
-/// timeouts generous: these tests check function, not timing.
+/// The test rig on vcan0 for `nodes`, standard PDO mapping: see [`vcan_rig_mapped`].
 fn vcan_rig(nodes: &[u8]) -> Rig<SocketCanBus, NoTelemetry> {
+    vcan_rig_mapped(nodes, CstPdoMapping::Standard)
+}
+
+/// The test rig on vcan0 for `nodes` exchanging the PDOs of `mapping`: started up over
+/// SDO (generous SDO timeout: a simulated drive in the emulated VM answers late), then
+/// the cycle, drives not yet enabled. Counts one period per SYNC (vcan-sim's clock is
+/// locked to it); limits and timeouts generous: these tests check function, not timing.
+fn vcan_rig_mapped(nodes: &[u8], mapping: CstPdoMapping) -> Rig<SocketCanBus, NoTelemetry> {
     let mut b = RigBuilder::cia402(nodes);
+    b.pdo_mapping = mapping;
     b.period_us = period_us();
     b.receive_fraction = 0.9;
     b.drive_clock = DriveClock::SyncLocked;
@@ -272,6 +279,108 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
         .outputs()
         .iter()
         .all(|o| o.estimate.dob_nm.is_finite() && o.torque_nm.is_finite()));
+    c.safe_shutdown(1000);
+    let mut b = c.bus;
+    for node in [1, 2] {
+        let sw = statusword(&mut b, node);
+        assert_eq!(
+            PowerState::from_statusword(sw).ok(),
+            Some(PowerState::SwitchOnDisabled),
+            "node {node} statusword {sw:#06x}"
+        );
+    }
+}
+
+/// The compact mapping over vcan: the start-up plan disables TPDO2 (0x1801:1 bit 31) and
+/// maps TPDO1; vcan-sim's drives take it from those SDO writes and answer each SYNC with
+/// TPDO1 alone; the host enables, holds and shuts down on it, its velocity estimated
+/// from the positions.
+#[test]
+fn cia402_compact_pdo_mapping_start_up_enable_exchange_over_vcan() {
+    let _sim = Sim::start(SIM_CLOCK, &vcan_robot());
+    let Rig {
+        cycle: mut c,
+        commands,
+        ..
+    } = vcan_rig_mapped(&[1, 2], CstPdoMapping::Compact);
+    for node in [1u8, 2] {
+        // What the drive stored: 0x80000280 + node (disabled), and TPDO1's 3 entries.
+        let mut read = |index: u16, sub: u8| {
+            let req = SdoRequest::upload(index, sub);
+            sdo_transfer(&mut c.bus, NodeId::new(node).unwrap(), &req, 2_000_000_000)
+                .expect("SDO upload")
+                .expect("data")
+                .to_u32_lossless()
+        };
+        assert_eq!(
+            read(0x1801, 1),
+            0x8000_0280 | u32::from(node),
+            "node {node}"
+        );
+        assert_eq!(read(0x1800, 1), 0x180 | u32::from(node), "node {node}");
+        assert_eq!(
+            [1, 2, 3].map(|sub| read(0x1A00, sub)),
+            [0x6041_0010, 0x6077_0010, 0x6064_0020]
+        );
+    }
+    c.enable_drives();
+    for _ in 0..300 {
+        c.run_once();
+        if (0..2).all(|i| c.feedback(i).unwrap().status == AxisStatus::Enabled) {
+            break;
+        }
+    }
+    for i in 0..2 {
+        let fb = c.feedback(i).unwrap();
+        assert_eq!(
+            fb.status,
+            AxisStatus::Enabled,
+            "axis {i} enabled over vcan: {fb:?}, {}",
+            rtobd::rt::describe_faults(c.latch().flags())
+        );
+    }
+    commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
+    // Every frame on the bus meanwhile, from a second socket.
+    let mut sniffer = bus();
+    let mut pdos = std::collections::BTreeMap::<(u32, u8), u32>::new();
+    let cycles_before = c.stats().cycles;
+    let missed_before = c.stats().missed_feedback;
+    for _ in 0..200 {
+        c.run_once();
+        while let Ok(Some(ev)) = sniffer.receive(0) {
+            if let BusEvent::Frame(rx) = ev {
+                if (0x181..0x300).contains(&rx.frame.id()) {
+                    *pdos.entry((rx.frame.id(), rx.frame.len())).or_default() += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(c.mode(), Mode::Hold);
+    assert!(
+        !c.latch().is_faulted(),
+        "{}",
+        rtobd::rt::describe_faults(c.latch().flags())
+    );
+    // TPDO1 of nodes 1 and 2 (8 bytes each), the host's RPDO1s (4 bytes), no TPDO2.
+    let ids: Vec<(u32, u8)> = pdos.keys().copied().collect();
+    assert_eq!(
+        ids,
+        [(0x181, 8), (0x182, 8), (0x201, 4), (0x202, 4)],
+        "{pdos:?}"
+    );
+    let cycles = c.stats().cycles - cycles_before;
+    let fresh = cycles * 2 - (c.stats().missed_feedback - missed_before);
+    assert!(
+        fresh > cycles,
+        "most cycles got feedback: {fresh} of {}",
+        2 * cycles
+    );
+    assert!(c
+        .outputs()
+        .iter()
+        .all(|o| o.estimate.omega_rad_s.is_finite()
+            && o.estimate.dob_nm.is_finite()
+            && o.torque_nm.is_finite()));
     c.safe_shutdown(1000);
     let mut b = c.bus;
     for node in [1, 2] {

@@ -345,6 +345,11 @@ impl Controller {
         true
     }
 
+    /// Number of arms ([`with_arms`](Self::with_arms)).
+    pub fn arm_count(&self) -> usize {
+        self.arms.len()
+    }
+
     /// The wrench at arm `arm`'s tool implied by its joints' last RTOB estimates (the
     /// force at the instrument tip, what the surgeon should feel), at the last measured
     /// posture; None for an unknown arm. Real-time safe.

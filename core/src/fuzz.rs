@@ -66,6 +66,7 @@ pub fn host_decoders(data: &[u8]) -> DecodeCounts {
             protocol,
             node_id: 1,
             mit_reply_id: 0,
+            pdo_mapping: Default::default(),
             scaling,
             torque_limit_nm: 2.0,
         })

@@ -135,7 +135,7 @@ impl AxisSupervisor {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FaultLatch {
     latched: u32,
-    axis_mask: u32,
+    axis_mask: u64,
     first_cycle: Option<u64>,
 }
 
@@ -157,7 +157,9 @@ impl FaultLatch {
         }
         self.latched |= flags;
         if let Some(a) = axis {
-            self.axis_mask |= 1 << a.min(31);
+            // Axes are below MAX_AXES (<= 64); a larger index marks the top bit rather
+            // than overflowing.
+            self.axis_mask |= 1 << a.min(u64::BITS as usize - 1);
         }
     }
 
@@ -169,7 +171,8 @@ impl FaultLatch {
         self.latched
     }
 
-    pub fn axis_mask(&self) -> u32 {
+    /// Bit `k` set: axis `k` raised a latched fault.
+    pub fn axis_mask(&self) -> u64 {
         self.axis_mask
     }
 
@@ -331,6 +334,9 @@ mod tests {
         assert!(l.is_faulted());
         assert_eq!(l.axis_mask(), 0b10);
         assert_eq!(l.first_cycle(), Some(42));
+        // The last axis of a full console (63) has its own bit.
+        l.raise(fault::FEEDBACK_LOST, Some(63), 51);
+        assert_eq!(l.axis_mask(), 1 << 63 | 0b10);
         assert_eq!(
             l.clear(fault::BUS_OFF),
             Err(FaultClearError::StillPresent(fault::BUS_OFF))

@@ -1,11 +1,23 @@
 //! What the daemon and its readers agree on, one definition each: the operating
 //! [`Mode`] and its numbers, the [`fault`] bits (the real-time loop latches them, the
 //! shared-memory samples carry them, `rtobctl` and the Python reader name them), and
-//! [`MAX_AXES`], the most axes one daemon drives and one sample carries.
+//! [`MAX_AXES`] and [`MAX_ARMS`], the most axes and arms one daemon drives and one sample
+//! carries.
 
 /// The most axes one daemon drives: the configuration refuses more, the real-time
-/// loop's per-cycle scratch and the shared-memory samples hold this many.
-pub const MAX_AXES: usize = 16;
+/// loop's per-cycle scratch and the shared-memory samples hold this many. 64 is the
+/// width of the faulted-axis mask (bit `k` = axis `k`), and covers a whole console: two
+/// master arms of 8 axes (7 joints and the grip) and four slave arms of 7.
+pub const MAX_AXES: usize = 64;
+
+/// The most `[[arm]]`s one daemon drives: the configuration refuses more, and the
+/// estimate sample carries one tip wrench per arm.
+pub const MAX_ARMS: usize = 8;
+
+const _: () = assert!(
+    MAX_AXES <= u64::BITS as usize,
+    "the faulted-axis mask is a u64"
+);
 
 /// Operating mode, as carried in the `mode` field of the shared-memory samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

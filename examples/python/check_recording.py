@@ -19,6 +19,7 @@ from mcap.reader import make_reader
 def check_mcap(path: str, estimates) -> list:
     counts = {}
     cycles = []
+    arms = []
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         header = reader.get_header()
@@ -35,10 +36,12 @@ def check_mcap(path: str, estimates) -> list:
             body = json.loads(message.data)
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/rtobd/estimate":
-                assert body["layout_version"] == 2, body["layout_version"]
+                assert body["layout_version"] == 3, body["layout_version"]
+                assert isinstance(body["arms"], list)
                 assert len(body["axes"]) >= 1
                 assert set(body["axes"][0]) >= {"rtob_nm", "dob_nm", "position_rad"}
                 cycles.append(body["cycle"])
+                arms.append(body["arms"])
     # Indexed access (what Foxglove uses to seek): chunk indexes and a topic query.
     assert summary.chunk_indexes, "no chunk indexes"
     with open(path, "rb") as f:
@@ -56,10 +59,10 @@ def check_mcap(path: str, estimates) -> list:
         f"mcap ok: {counts}, {len(summary.chunk_indexes)} chunks, "
         f"statistics message_count {stats.message_count}"
     )
-    return cycles
+    return cycles, arms
 
 
-def check_csv(path: str, mcap_cycles: list) -> None:
+def check_csv(path: str, mcap_cycles: list, mcap_arms: list) -> None:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows, "no CSV rows"
@@ -68,9 +71,16 @@ def check_csv(path: str, mcap_cycles: list) -> None:
     assert first[5] == "axis0_position_rad", first[5]
     cycles = [int(r["cycle"]) for r in rows]
     assert cycles == mcap_cycles, "CSV and MCAP hold different samples"
+    # Every arm's tip force: the same numbers in both files.
+    for row, arms in zip(rows, mcap_arms):
+        for k, arm in enumerate(arms):
+            csv_force = [float(row[f"arm{k}_tip_force_{c}_n"]) for c in "xyz"]
+            assert csv_force == arm["force_base_n"], (row["cycle"], csv_force, arm)
+            assert int(float(row[f"arm{k}_tip_valid"])) & 1 == int(arm["force_valid"])
     t = [float(r["t_s"]) for r in rows]
     assert t[0] == 0.0 and all(b >= a for a, b in zip(t, t[1:])), "t_s not monotonic"
-    print(f"csv ok: {len(rows)} rows, {len(first)} columns, {t[-1]:.3f} s")
+    arm_count = max((len(a) for a in mcap_arms), default=0)
+    print(f"csv ok: {len(rows)} rows, {len(first)} columns, {arm_count} arms, {t[-1]:.3f} s")
 
 
 def main() -> int:
@@ -80,8 +90,8 @@ def main() -> int:
     ap.add_argument("--estimates", type=int, default=None)
     a = ap.parse_args()
     try:
-        cycles = check_mcap(a.mcap, a.estimates)
-        check_csv(a.csv, cycles)
+        cycles, arms = check_mcap(a.mcap, a.estimates)
+        check_csv(a.csv, cycles, arms)
     except AssertionError as e:
         print(f"FAILED: {e}", file=sys.stderr)
         return 1

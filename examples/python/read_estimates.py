@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Read rtobd's per-cycle estimates from shared memory (iceoryx2) and print, once a
-second, the sample rate, cycle-counter drops and the latest RTOB value of every axis.
+second, the sample rate, cycle-counter drops, the latest RTOB value of every axis and the
+tip force of every arm.
 
     python3 -m venv .venv && .venv/bin/pip install -r examples/python/requirements.txt
     .venv/bin/python examples/python/read_estimates.py [--service rtobd/estimate] \
@@ -19,11 +20,13 @@ import time
 
 import iceoryx2 as iox2
 
-MAX_AXES = 16
+MAX_AXES = 64
+MAX_ARMS = 8
 # Must equal Topic::SUBSCRIBER_BUFFER for EstimateSample in src/ipc/mod.rs: while this
 # many samples are unread, new ones miss this reader (a gap in the cycle counter).
 SUBSCRIBER_BUFFER = 512
-ESTIMATE_LAYOUT_VERSION = 2
+ESTIMATE_LAYOUT_VERSION = 3
+TIP_FORCE_VALID = 1 << 0
 MODES = {0: "idle", 1: "hold", 2: "bilateral", 3: "identify", 4: "fault-stop"}
 
 
@@ -46,8 +49,25 @@ class AxisEstimate(ctypes.Structure):
         return "rtobd::AxisEstimate.v1"
 
 
+class ArmEstimate(ctypes.Structure):
+    """104 bytes: the tip wrench (base frame, then tool frame) and its valid bits."""
+
+    _fields_ = [
+        ("force_base_n", ctypes.c_double * 3),
+        ("torque_base_nm", ctypes.c_double * 3),
+        ("force_tool_n", ctypes.c_double * 3),
+        ("torque_tool_nm", ctypes.c_double * 3),
+        ("valid", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "rtobd::ArmEstimate.v1"
+
+
 class EstimateSample(ctypes.Structure):
-    """1056 bytes, align 8; offsets 0, 4, 8, 16, 24, 28, 32 (axis k at 32 + 64*k)."""
+    """4968 bytes, align 8; axis k at 40 + 64*k, arm k at 4136 + 104*k."""
 
     _fields_ = [
         ("layout_version", ctypes.c_uint32),
@@ -56,18 +76,22 @@ class EstimateSample(ctypes.Structure):
         ("monotonic_ns", ctypes.c_uint64),
         ("mode", ctypes.c_uint32),
         ("fault_flags", ctypes.c_uint32),
+        ("arm_count", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
         ("axes", AxisEstimate * MAX_AXES),
+        ("arms", ArmEstimate * MAX_ARMS),
     ]
 
     @staticmethod
     def type_name() -> str:
         # Must equal #[type_name(...)] in src/ipc/messages.rs.
-        return "rtobd::EstimateSample.v2"
+        return "rtobd::EstimateSample.v3"
 
 
-assert ctypes.sizeof(AxisEstimate) == 64
-assert ctypes.sizeof(EstimateSample) == 1056 and ctypes.alignment(EstimateSample) == 8
-assert EstimateSample.axes.offset == 32 and EstimateSample.fault_flags.offset == 28
+assert ctypes.sizeof(AxisEstimate) == 64 and ctypes.sizeof(ArmEstimate) == 104
+assert ctypes.sizeof(EstimateSample) == 4968 and ctypes.alignment(EstimateSample) == 8
+assert EstimateSample.fault_flags.offset == 28 and EstimateSample.arm_count.offset == 32
+assert EstimateSample.axes.offset == 40 and EstimateSample.arms.offset == 4136
 
 
 def open_reader(node, service: str):
@@ -149,6 +173,13 @@ def main() -> int:
                     rtob = " ".join(f"{latest.axes[k].rtob_nm:+.4f}" for k in range(n))
                     mode = MODES.get(latest.mode, "unknown")
                     line += f"  cycle {latest.cycle}  mode {mode}  rtob_nm [{rtob}]"
+                    for k in range(min(latest.arm_count, MAX_ARMS)):
+                        arm = latest.arms[k]
+                        if arm.valid & TIP_FORCE_VALID:
+                            f = " ".join(f"{v:+.3f}" for v in arm.force_base_n)
+                            line += f"  arm{k}_tip_force_n [{f}]"
+                        else:
+                            line += f"  arm{k}_tip_force_n invalid"
                 print(line, flush=True)
                 window, count = now, 0
     except KeyboardInterrupt:

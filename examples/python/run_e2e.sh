@@ -31,16 +31,16 @@ py=$!
 "$bin/rtob-log" --service "$svc" --status-service "$svc/status" --samples $samples \
     --duration 60 --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
 log=$!
-"$bin/examples/publish_dummy" --service "$svc" --samples $samples --wait-readers 2 --axes 2
+"$bin/examples/publish_dummy" --service "$svc" --samples $samples --wait-readers 2 --axes 2 --arms 1
 wait "$py" "$log"
 
 cat "$out/py.txt" "$out/py.err" "$out/log.txt"
-# Python got every sample (consecutive cycles 0..samples-1) and the RTOB values of both
-# axes in bilateral mode.
+# Python got every sample (consecutive cycles 0..samples-1), the RTOB values of both axes
+# in bilateral mode, and the arm's tip force (x = 1 N, y = -0.5 N).
 grep -q "^total $samples samples, drops 0, last cycle $((samples - 1))$" "$out/py.err"
-grep -Eq 'drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9.]+ [-+0-9.]+\]' "$out/py.txt"
+grep -Eq 'drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9.]+ [-+0-9.]+\]  arm0_tip_force_n \[\+1\.000 -0\.500 [-+0-9.]+\]$' "$out/py.txt"
 "$VENV/bin/python" examples/python/check_recording.py "$out/rec.mcap" "$out/rec.csv" --estimates $samples
 "$bin/rtob-log" --plot "$out/rec.csv" --out "$out/png"
-test -s "$out/png/axis0.png" && test -s "$out/png/rtob.png"
+test -s "$out/png/axis0.png" && test -s "$out/png/rtob.png" && test -s "$out/png/arm0_tip.png"
 rm -rf "$out"
 echo "e2e: 1 passed, 0 failed"

@@ -6,7 +6,7 @@ use rtobd::ipc::foxglove::FoxgloveBridge;
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
     fault, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber,
-    ESTIMATE_SERVICE, MAX_AXES, STATUS_SERVICE,
+    ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE,
 };
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -29,7 +29,10 @@ struct Options {
     /// Write every estimate sample as a CSV row. Header: t_s,monotonic_ns,cycle,mode,
     /// fault_flags, then per axis k axisK_position_rad, axisK_velocity_rad_s,
     /// axisK_current_cmd_a, axisK_dob_nm, axisK_rtob_nm, axisK_gravity_nm,
-    /// axisK_friction_nm, axisK_torque_cmd_nm. t_s counts from the first recorded sample.
+    /// axisK_friction_nm, axisK_torque_cmd_nm, then per arm k (when the daemon drives
+    /// [[arm]]s) armK_tip_force_{x,y,z}_n, armK_tip_torque_{x,y,z}_nm (base frame), the
+    /// same in the tool frame (armK_tip_force_tool_x_n, ...) and armK_tip_valid (bit 0
+    /// force, bit 1 torque). t_s counts from the first recorded sample.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
     /// Write estimates (/rtobd/estimate) and status (/rtobd/status) as JSON messages with
@@ -147,7 +150,12 @@ impl Recorder {
             let axes = self
                 .csv_axes
                 .unwrap_or((s.axis_count as usize).clamp(1, MAX_AXES));
-            self.csv = Some(Csv::Active(CsvRecorder::new(BufWriter::new(file), axes)?));
+            let arms = (s.arm_count as usize).min(MAX_ARMS);
+            self.csv = Some(Csv::Active(CsvRecorder::new(
+                BufWriter::new(file),
+                axes,
+                arms,
+            )?));
         }
         if let Some(Csv::Active(csv)) = &mut self.csv {
             csv.write(s).context("writing CSV")?;
@@ -191,7 +199,7 @@ impl Recorder {
             Some(Csv::Pending(mut file)) => {
                 // No sample arrived: still leave a valid CSV with the header.
                 let axes = self.csv_axes.unwrap_or(1);
-                writeln!(file, "{}", rtobd::ipc::record::csv_header(axes))?;
+                writeln!(file, "{}", rtobd::ipc::record::csv_header(axes, 0))?;
             }
             None => {}
         }
@@ -383,7 +391,7 @@ mod tests {
             "--samples 0",
             "--samples -3",
             "--axes 0",
-            "--axes 17",
+            "--axes 65",
             "--plot r.csv",
             "--bogus",
         ] {

@@ -127,6 +127,59 @@ mod tests {
     }
 
     #[test]
+    fn four_compact_cia402_axes_fit_1mbit_at_1khz() {
+        // Compact mapping, per cycle: SYNC (0 B), per axis RPDO1 (4 B) and TPDO1 (8 B).
+        // CiA 301 / ISO 11898 worst case, 11-bit id: 47 + 8n bits plus one stuff bit per
+        // four of the 34 + 8n stuffed ones after the first, floor((33 + 8n)/4):
+        // SYNC n=0: 47 + floor(33/4) = 47 + 8 = 55; RPDO n=4: 47 + 32 + floor(65/4) =
+        // 79 + 16 = 95; TPDO n=8: 47 + 64 + floor(97/4) = 111 + 24 = 135.
+        assert_eq!(
+            [0, 4, 8].map(|n| frame_bits_worst_case(ClassicStandard, n)),
+            [55, 95, 135]
+        );
+        let compact = |axes: usize| {
+            let mut frames = vec![(ClassicStandard, 0)];
+            for _ in 0..axes {
+                frames.extend([(ClassicStandard, 4), (ClassicStandard, 8)]);
+            }
+            BusLoad::of(&frames, 1e6, 1e-3).unwrap()
+        };
+        // 55 + 4*(95 + 135) = 55 + 920 = 975 bits of 1000 (1 Mbit/s * 1 ms).
+        let four = compact(4);
+        assert_eq!(four.bits_per_cycle, 975);
+        assert_eq!(four.capacity_bits_per_cycle, 1000.0);
+        assert!((four.utilisation - 0.975).abs() < 1e-12);
+        assert_eq!(
+            four.verdict(0.8),
+            Ok(LoadVerdict::High {
+                utilisation: 0.975,
+                threshold: 0.8
+            })
+        );
+        // A fifth axis: 55 + 5*230 = 1205 bits: refused.
+        assert!(matches!(
+            compact(5).verdict(0.8),
+            Err(BusLoadError::Exceeds {
+                bits_per_cycle: 1205,
+                ..
+            })
+        ));
+        // Four axes with the standard mapping (TPDO2 of 4 B, 95 bits, each):
+        // 55 + 4*(95 + 135 + 95) = 1355 bits: refused.
+        let mut standard = vec![(ClassicStandard, 0)];
+        for _ in 0..4 {
+            standard.extend([
+                (ClassicStandard, 4),
+                (ClassicStandard, 8),
+                (ClassicStandard, 4),
+            ]);
+        }
+        let load = BusLoad::of(&standard, 1e6, 1e-3).unwrap();
+        assert_eq!(load.bits_per_cycle, 1355);
+        assert!(load.verdict(0.8).is_err());
+    }
+
+    #[test]
     fn cia402_pair_at_1khz_on_1mbit() {
         // Per cycle: SYNC (0 B), per axis RPDO1 (4 B), TPDO1 (8 B), TPDO2 (4 B); two axes.
         let mut frames = vec![(ClassicStandard, 0)];

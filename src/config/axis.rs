@@ -6,9 +6,10 @@ use super::check::{int, join, name, num, positive, real, real_or, required, Resu
 use super::drive_check::{drive_limits, mit_limits};
 use super::model::{identified, inertia, torque_constant, IdentifiedModel};
 use super::observer::{observer, ObserverSettings};
-use super::raw::{Protocol, RawAxis};
+use super::raw::{Protocol, RawAxis, RawPdoMapping};
 use super::sim::{sim, SimSettings};
 use super::ConfigError;
+use crate::drive::cia402::startup::CstPdoMapping;
 use crate::drive::mit::MitLimits;
 use crate::drive::ProtocolKind;
 use crate::model::{GearboxParams, NominalParams};
@@ -29,6 +30,9 @@ pub struct AxisSettings {
     pub mit_reply_id: u16,
     /// MIT ranges (the protocol's preset unless `[axis.mit-limits]` overrides them).
     pub mit_limits: MitLimits,
+    /// CiA 402: the PDOs of the cyclic exchange (`pdo-mapping`, default standard);
+    /// standard for MIT, which ignores it.
+    pub pdo_mapping: CstPdoMapping,
     /// Encoder increments per motor revolution.
     pub increments_per_rev: u32,
     pub gearbox: GearboxParams,
@@ -126,6 +130,16 @@ pub fn axis(
         )
     })? as u16;
     let mit_limits = mit_limits(&k("mit-limits"), protocol, raw.mit_limits.as_ref())?;
+    if is_mit && raw.pdo_mapping.is_some() {
+        return Err(ConfigError::new(
+            k("pdo-mapping"),
+            "applies only to protocol = \"cia402\" (MIT motors have no PDOs); remove it",
+        ));
+    }
+    let pdo_mapping = match raw.pdo_mapping {
+        None | Some(RawPdoMapping::Standard) => CstPdoMapping::Standard,
+        Some(RawPdoMapping::Compact) => CstPdoMapping::Compact,
+    };
     let increments_per_rev = int(
         &k("increments-per-rev"),
         required(
@@ -205,6 +219,7 @@ pub fn axis(
         node_id,
         mit_reply_id,
         mit_limits,
+        pdo_mapping,
         increments_per_rev,
         gearbox,
         rated_torque_output_nm,

@@ -6,12 +6,15 @@ use super::daemon::BusSettings;
 use super::raw::BusKind;
 use super::ConfigError;
 use crate::bus::{BusLoad, BusLoadError, FrameFormat, LoadVerdict};
+use crate::drive::cia402::{Cia402CstDrive, NodeId};
 use crate::drive::ProtocolKind;
 use crate::sim::SimBusMode;
 
 /// Frames (format, data bytes) sent or received on the bus in one cycle.
 ///
-/// CiA 402: one SYNC (0 B) for the bus, per axis RPDO1 (4 B), TPDO1 (8 B), TPDO2 (4 B).
+/// CiA 402: one SYNC (0 B) for the bus, per axis the PDOs of its `pdo-mapping`, each as
+/// long as its mapping: standard RPDO1 (4 B), TPDO1 (8 B), TPDO2 (4 B); compact RPDO1
+/// (4 B), TPDO1 (8 B).
 /// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao).
 pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     let std = FrameFormat::ClassicStandard;
@@ -21,7 +24,12 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     }
     for a in axes {
         match a.protocol {
-            ProtocolKind::Cia402Cst => frames.extend([(std, 4), (std, 8), (std, 4)]),
+            ProtocolKind::Cia402Cst => frames.extend(
+                a.pdo_mapping
+                    .pdos()
+                    .iter()
+                    .map(|(_, mapping)| (std, mapping.byte_len())),
+            ),
             ProtocolKind::MitCubeMars => frames.extend([(std, 8), (std, 6)]),
             ProtocolKind::MitDamiao => frames.extend([(std, 8), (std, 8)]),
         }
@@ -79,11 +87,15 @@ pub fn bus_load(
     }
 }
 
-/// CAN ids an axis receives (its drive's replies; the same list as the drive codec's).
+/// CAN ids an axis receives (its drive's replies): a CiA 402 axis's are the codec's
+/// list for its node and mapping (no TPDO2 with the compact one).
 pub fn rx_ids(a: &AxisSettings) -> Vec<u16> {
-    let n = u16::from(a.node_id);
-    match a.protocol {
-        ProtocolKind::Cia402Cst => vec![0x180 + n, 0x280 + n, 0x080 + n, 0x700 + n, 0x580 + n],
+    match (a.protocol, NodeId::new(a.node_id)) {
+        (ProtocolKind::Cia402Cst, Ok(node)) => Cia402CstDrive::rx_ids_of(node, a.pdo_mapping)
+            .as_slice()
+            .iter()
+            .map(|&id| id as u16)
+            .collect(),
         _ => vec![a.mit_reply_id],
     }
 }
@@ -137,4 +149,112 @@ pub fn check_ids(axes: &[AxisSettings]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests_support::{assert_error, BASE};
+    use super::super::Config;
+    use super::*;
+    use crate::drive::cia402::startup::CstPdoMapping;
+
+    /// `[bus]` of [`BASE`] and `mappings.len()` CiA 402 axes (nodes 1..) copied from its
+    /// first axis, each with `pdo-mapping = mappings[i]` (`None`: the key left out).
+    fn axes_toml(mappings: &[Option<&str>], bus_extra: &str) -> String {
+        let start = BASE.find("[[axis]]").unwrap();
+        let end = BASE[start + 1..].find("[[axis]]").unwrap() + start + 1;
+        let (head, axis) = (&BASE[..start], &BASE[start..end]);
+        assert_eq!(axis.matches("node-id = 1\n").count(), 1);
+        let mut text = head.replace("[bus]\n", &format!("[bus]\n{bus_extra}"));
+        for (i, m) in mappings.iter().enumerate() {
+            let mut ids = format!("node-id = {}\n", i + 1);
+            if let Some(m) = m {
+                ids += &format!("pdo-mapping = \"{m}\"\n");
+            }
+            text += &axis
+                .replace("name = \"master\"", &format!("name = \"a{i}\""))
+                .replace("node-id = 1\n", &ids);
+        }
+        text
+    }
+
+    fn load(mappings: &[Option<&str>]) -> std::result::Result<Config, ConfigError> {
+        Config::from_toml_str(&axes_toml(mappings, ""))
+    }
+
+    #[test]
+    fn pdo_mapping_key_defaults_to_standard() {
+        let c = load(&[None, Some("standard"), Some("compact")]).unwrap();
+        let m: Vec<_> = c.axes.iter().map(|a| a.pdo_mapping).collect();
+        use CstPdoMapping::*;
+        assert_eq!(m, [Standard, Standard, Compact]);
+        // The drive codec gets the mapping: no TPDO2 id 0x283 for the compact node 3.
+        let d = crate::drive::AnyDrive::from_config(&c.axes[2].drive_config()).unwrap();
+        use crate::drive::DriveProtocol;
+        assert_eq!(d.rx_ids().as_slice(), &[0x183, 0x083, 0x703, 0x583]);
+        assert_eq!(rx_ids(&c.axes[2]), [0x183, 0x083, 0x703, 0x583]);
+        assert_eq!(rx_ids(&c.axes[0]), [0x181, 0x281, 0x081, 0x701, 0x581]);
+        let e = load(&[Some("tiny")]).unwrap_err();
+        assert!(e.to_string().contains("unknown variant `tiny`"), "{e}");
+    }
+
+    #[test]
+    fn pdo_mapping_is_refused_on_mit_axes() {
+        let text = axes_toml(&[Some("compact")], "").replace(
+            "protocol = \"cia402\"",
+            "protocol = \"mit-damiao\"\nmit-reply-id = 0x10",
+        );
+        let e = Config::from_toml_str(&text).unwrap_err();
+        assert_error(
+            &e,
+            "axis[0].pdo-mapping",
+            &["only to protocol = \"cia402\""],
+        );
+    }
+
+    #[test]
+    fn four_compact_axes_fit_1mbit_at_1khz_and_four_standard_do_not() {
+        // Per cycle SYNC 55 bits + per compact axis RPDO1 (4 B) 95 + TPDO1 (8 B) 135 bits:
+        // 55 + 4*230 = 975 of 1000 bits at 1 Mbit/s and 1 kHz (bus-load-warn 0.8: a warning).
+        let c = load(&[Some("compact"); 4]).unwrap();
+        let std = FrameFormat::ClassicStandard;
+        let mut frames = vec![(std, 0)];
+        for _ in 0..4 {
+            frames.extend([(std, 4), (std, 8)]);
+        }
+        assert_eq!(cycle_frames(&c.axes), frames);
+        assert_eq!(c.bus_load.bits_per_cycle, 975);
+        assert!((c.bus_load.utilisation - 0.975).abs() < 1e-12);
+        assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
+        assert!(
+            c.warnings[0].starts_with("bus load 97.5 % is above bus.bus-load-warn = 80 %"),
+            "{}",
+            c.warnings[0]
+        );
+        // The same four axes with the standard mapping: 55 + 4*(95 + 135 + 95) = 1355.
+        let e = load(&[None; 4]).unwrap_err();
+        assert_error(
+            &e,
+            "bus.bitrate",
+            &[
+                "bus load 136 %",
+                "1355 worst-case bits",
+                "13 frames per cycle",
+            ],
+        );
+        // One standard axis among them: 975 + 95 = 1070 bits, refused.
+        let e = load(&[Some("compact"), Some("compact"), Some("compact"), None]).unwrap_err();
+        assert_error(
+            &e,
+            "bus.bitrate",
+            &["bus load 107 %", "1070 worst-case bits"],
+        );
+        // A fifth compact axis: 55 + 5*230 = 1205 bits, refused.
+        let e = load(&[Some("compact"); 5]).unwrap_err();
+        assert_error(
+            &e,
+            "bus.bitrate",
+            &["bus load 120 %", "1205 worst-case bits"],
+        );
+    }
 }

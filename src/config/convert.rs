@@ -82,6 +82,7 @@ impl AxisSettings {
             protocol: self.protocol,
             node_id: self.node_id,
             mit_reply_id: self.mit_reply_id,
+            pdo_mapping: self.pdo_mapping,
             scaling: AxisScaling {
                 increments_per_rad: f64::from(self.increments_per_rev) / TAU,
                 rated_torque_mnm: self.rated_torque_motor_mnm(),

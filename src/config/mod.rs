@@ -55,6 +55,7 @@ pub use observer::ObserverSettings;
 pub use pair::{GainsSource, PairSettings};
 pub use raw::{BusKind, RawConfig, StartMode, StopMode};
 pub use report::report;
+pub use rtobd_core::wire::MAX_ARMS;
 pub use safety::{IpcSettings, SafetySettings};
 pub use sim::SimSettings;
 
@@ -209,6 +210,17 @@ impl Config {
                 ));
             }
             pairs.push(p);
+        }
+        if raw.arm.len() > MAX_ARMS {
+            return Err(ConfigError::new(
+                "arm",
+                format!(
+                    "{} [[arm]] sections given; allowed: at most {MAX_ARMS} (the tip wrenches \
+                     one estimate sample carries); describe the remaining joints as plain \
+                     [[axis]] sections",
+                    raw.arm.len()
+                ),
+            ));
         }
         let mut in_arm = vec![None; axes.len()];
         let mut arms: Vec<ArmSettings> = Vec::with_capacity(raw.arm.len());

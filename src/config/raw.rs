@@ -137,6 +137,7 @@ pub struct RawAxis {
     pub node_id: Option<i64>,
     pub mit_reply_id: Option<i64>,
     pub mit_limits: Option<RawMitLimits>,
+    pub pdo_mapping: Option<RawPdoMapping>,
     pub increments_per_rev: Option<i64>,
     pub gear_ratio: Option<f64>,
     pub gear_efficiency: Option<f64>,
@@ -159,6 +160,14 @@ pub enum Protocol {
     Cia402,
     MitCubemars,
     MitDamiao,
+}
+
+/// `axis.pdo-mapping` of a CiA 402 axis (maps to `drive::cia402::startup::CstPdoMapping`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RawPdoMapping {
+    Standard,
+    Compact,
 }
 
 /// `[axis.mit-limits]`: the motor's MIT ranges; absent fields take the protocol's preset.

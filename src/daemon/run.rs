@@ -130,7 +130,12 @@ fn run_on<B: CanBus + Send + 'static>(
     let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(64);
     let (ev_tx, ev_rx) = bounded::<Event>(4096);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let shared = Arc::new(SharedStatus::new(names.clone(), counters.clone()));
+    let arm_names: Vec<String> = cfg.arms.iter().map(|a| a.name.clone()).collect();
+    let shared = Arc::new(SharedStatus::new(
+        names.clone(),
+        arm_names,
+        counters.clone(),
+    ));
     let estop = Arc::new(EStopLine::default());
     let server = ControlServer::start(ServerSetup {
         path: cfg.daemon.command_socket.clone(),

@@ -55,14 +55,20 @@ const BUSY_POLL: Duration = Duration::from_millis(2);
 /// The latest status, shared between the main thread (writer) and the server (reader).
 pub struct SharedStatus {
     names: Vec<String>,
+    arm_names: Vec<String>,
     latest: Mutex<Option<StatusSnapshot>>,
     telemetry: Arc<TelemetryCounters>,
 }
 
 impl SharedStatus {
-    pub fn new(names: Vec<String>, telemetry: Arc<TelemetryCounters>) -> Self {
+    pub fn new(
+        names: Vec<String>,
+        arm_names: Vec<String>,
+        telemetry: Arc<TelemetryCounters>,
+    ) -> Self {
         Self {
             names,
+            arm_names,
             latest: Mutex::new(None),
             telemetry,
         }
@@ -93,6 +99,23 @@ impl SharedStatus {
                 a.estimate.dob_nm,
                 a.estimate.rtob_nm,
                 a.torque_nm
+            ));
+        }
+        for (i, w) in s.arms.iter().take(s.arm_count).enumerate() {
+            let name = self.arm_names.get(i).map_or("?", String::as_str);
+            let xyz = |v: [f64; 3]| format!("[{:+.3}, {:+.3}, {:+.3}]", v[0], v[1], v[2]);
+            let force = if w.force_valid {
+                format!("{} N", xyz(w.force_base_n))
+            } else {
+                "not recoverable at this posture".to_string()
+            };
+            let torque = if w.torque_valid {
+                format!(", torque {} N*m", xyz(w.torque_base_nm))
+            } else {
+                String::new()
+            };
+            t.push_str(&format!(
+                "arm {name}: tip force {force}{torque} (base frame)\n"
             ));
         }
         t

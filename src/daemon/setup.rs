@@ -115,6 +115,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
                 rpdo_timeout_ms: cfg.safety.drive_watchdog_ms,
                 disable_unused_pdos: true,
                 boot_timeout_ms: cfg.bus.boot_timeout_ms,
+                pdo_mapping: a.pdo_mapping,
             });
         }
     }

@@ -4,8 +4,10 @@
 //! ([`TelemetryCounters`]).
 
 use crate::ipc::{
-    AxisEstimate, EstimatePublisher, EstimateSample, StatusPublisher, StatusSample, MAX_AXES,
+    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, StatusPublisher, StatusSample,
+    MAX_ARMS, MAX_AXES, TIP_FORCE_VALID, TIP_TORQUE_VALID,
 };
+use crate::model::arm::TipWrench;
 use crate::rt::{AxisOutput, FaultLatch, LoopStats, Mode, Telemetry};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -142,7 +144,7 @@ pub struct StatusSnapshot {
     pub time_ns: u64,
     pub mode: Mode,
     pub fault_flags: u32,
-    pub faulted_axes: u32,
+    pub faulted_axes: u64,
     pub overruns: u64,
     pub skipped_periods: u64,
     pub missed_feedback: u64,
@@ -156,6 +158,8 @@ pub struct StatusSnapshot {
     pub compute_ns: [u64; 3],
     pub axis_count: usize,
     pub axes: [AxisOutput; MAX_AXES],
+    pub arm_count: usize,
+    pub arms: [TipWrench; MAX_ARMS],
     pub dropped_status: u64,
 }
 
@@ -206,6 +210,7 @@ impl DaemonTelemetry {
         statuses: Sender<StatusSample>,
         counters: Arc<TelemetryCounters>,
         axis_count: usize,
+        arm_count: usize,
         bus_load_pct: f32,
     ) -> Self {
         Self {
@@ -215,6 +220,7 @@ impl DaemonTelemetry {
             counters,
             sample: EstimateSample {
                 axis_count: axis_count.min(MAX_AXES) as u32,
+                arm_count: arm_count.min(MAX_ARMS) as u32,
                 ..EstimateSample::default()
             },
             last_fault_cycle: crate::ipc::NO_FAULT_CYCLE,
@@ -236,6 +242,8 @@ impl DaemonTelemetry {
                 compute_ns: [0; 3],
                 axis_count: axis_count.min(MAX_AXES),
                 axes: [AxisOutput::default(); MAX_AXES],
+                arm_count: arm_count.min(MAX_ARMS),
+                arms: [TipWrench::default(); MAX_ARMS],
                 dropped_status: 0,
             },
         }
@@ -251,6 +259,7 @@ impl Telemetry for DaemonTelemetry {
         mode: Mode,
         fault_flags: u32,
         axes: &[AxisOutput],
+        arms: &[TipWrench],
     ) {
         let s = &mut self.snapshot;
         s.cycle = cycle;
@@ -259,6 +268,8 @@ impl Telemetry for DaemonTelemetry {
         s.fault_flags = fault_flags;
         let n = s.axis_count.min(axes.len());
         s.axes[..n].copy_from_slice(&axes[..n]);
+        let n = s.arm_count.min(arms.len());
+        s.arms[..n].copy_from_slice(&arms[..n]);
         if fault_flags != 0 && self.last_fault_cycle == crate::ipc::NO_FAULT_CYCLE {
             self.last_fault_cycle = cycle;
         }
@@ -277,6 +288,17 @@ impl Telemetry for DaemonTelemetry {
                 gravity_nm: a.estimate.gravity_nm,
                 friction_nm: a.estimate.friction_nm,
                 torque_cmd_nm: a.torque_nm,
+            };
+        }
+        for (slot, w) in e.arms.iter_mut().zip(arms) {
+            *slot = ArmEstimate {
+                force_base_n: w.force_base_n,
+                torque_base_nm: w.torque_base_nm,
+                force_tool_n: w.force_tool_n,
+                torque_tool_nm: w.torque_tool_nm,
+                valid: if w.force_valid { TIP_FORCE_VALID } else { 0 }
+                    | if w.torque_valid { TIP_TORQUE_VALID } else { 0 },
+                reserved: 0,
             };
         }
         if self.estimates.try_send(self.sample).is_err() {
@@ -423,6 +445,7 @@ pub struct TelemetrySetup {
     /// Sizes the real-time queue ([`estimate_queue_capacity`]).
     pub loop_rate_hz: u32,
     pub axis_count: usize,
+    pub arm_count: usize,
     pub bus_load_pct: f32,
 }
 
@@ -434,6 +457,7 @@ impl TelemetrySetup {
             status_service: cfg.ipc.status_service.clone(),
             loop_rate_hz: cfg.daemon.loop_rate_hz,
             axis_count: cfg.axes.len(),
+            arm_count: cfg.arms.len(),
             bus_load_pct: (cfg.bus_load.utilisation * 100.0) as f32,
         }
     }
@@ -462,6 +486,7 @@ impl TelemetrySetup {
             st_tx,
             counters,
             self.axis_count,
+            self.arm_count,
             self.bus_load_pct,
         );
         Ok((telemetry, publisher))

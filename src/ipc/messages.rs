@@ -14,15 +14,15 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Maximum number of axes one sample carries (the daemon's axis limit). Unused entries
-/// are zero.
-pub use rtobd_core::wire::MAX_AXES;
+/// Maximum number of axes and arms one sample carries (the daemon's limits). Unused
+/// entries are zero.
+pub use rtobd_core::wire::{MAX_ARMS, MAX_AXES};
 
 /// Value of [`EstimateSample::layout_version`] for the layout documented here.
-pub const ESTIMATE_LAYOUT_VERSION: u32 = 2;
+pub const ESTIMATE_LAYOUT_VERSION: u32 = 3;
 
 /// Value of [`StatusSample::layout_version`] for the layout documented here.
-pub const STATUS_LAYOUT_VERSION: u32 = 2;
+pub const STATUS_LAYOUT_VERSION: u32 = 3;
 
 pub use rtobd_core::wire::{fault, Mode};
 
@@ -63,8 +63,46 @@ pub struct AxisEstimate {
     pub torque_cmd_nm: f64,
 }
 
-/// The per-cycle estimate of all axes (published every real-time cycle, e.g. 1 kHz).
-/// 1056 bytes, align 8.
+/// The wrench the environment applies at one arm's tool (the force at the instrument
+/// tip, what the surgeon should feel), from its joints' RTOB estimates at the measured
+/// posture (`ArmModel::tip_wrench`). 104 bytes, align 8.
+///
+/// Components that cannot be recovered (fewer than 6 joints: the torque; fewer than 3
+/// joints or near a singularity: everything) are zero and their `valid` bit is clear.
+///
+/// | offset | size | field |
+/// |---:|---:|---|
+/// | 0 | 24 | `force_base_n: [f64; 3]` (base frame, N) |
+/// | 24 | 24 | `torque_base_nm: [f64; 3]` (base frame, N*m) |
+/// | 48 | 24 | `force_tool_n: [f64; 3]` (tool frame, N) |
+/// | 72 | 24 | `torque_tool_nm: [f64; 3]` (tool frame, N*m) |
+/// | 96 | 4 | `valid: u32` (bit 0 [`TIP_FORCE_VALID`], bit 1 [`TIP_TORQUE_VALID`]) |
+/// | 100 | 4 | `reserved: u32` (0) |
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtobd::ArmEstimate.v1")]
+pub struct ArmEstimate {
+    /// Force at the tool frame's origin, base frame (N).
+    pub force_base_n: [f64; 3],
+    /// Torque about the tool frame's origin, base frame (N*m).
+    pub torque_base_nm: [f64; 3],
+    /// The force in the tool frame (N).
+    pub force_tool_n: [f64; 3],
+    /// The torque in the tool frame (N*m).
+    pub torque_tool_nm: [f64; 3],
+    /// [`TIP_FORCE_VALID`] | [`TIP_TORQUE_VALID`].
+    pub valid: u32,
+    /// Always 0.
+    pub reserved: u32,
+}
+
+/// [`ArmEstimate::valid`] bit: the force components are recoverable at this posture.
+pub const TIP_FORCE_VALID: u32 = 1 << 0;
+/// [`ArmEstimate::valid`] bit: the torque components are recoverable (6+ joints).
+pub const TIP_TORQUE_VALID: u32 = 1 << 1;
+
+/// The per-cycle estimate of all axes and arms (published every real-time cycle, e.g.
+/// 1 kHz). 4968 bytes, align 8.
 ///
 /// | offset | size | field |
 /// |---:|---:|---|
@@ -74,10 +112,13 @@ pub struct AxisEstimate {
 /// | 16 | 8 | `monotonic_ns: u64` (CLOCK_MONOTONIC at the cycle's wake-up, ns) |
 /// | 24 | 4 | `mode: u32` (see [`Mode`]) |
 /// | 28 | 4 | `fault_flags: u32` (see [`fault`]) |
-/// | 32 | 1024 | `axes: [AxisEstimate; 16]` (axis `k` at `32 + 64*k`) |
+/// | 32 | 4 | `arm_count: u32` (valid entries at the start of `arms`, <= [`MAX_ARMS`]) |
+/// | 36 | 4 | `reserved: u32` (0) |
+/// | 40 | 4096 | `axes: [AxisEstimate; 64]` (axis `k` at `40 + 64*k`) |
+/// | 4136 | 832 | `arms: [ArmEstimate; 8]` (arm `k` at `4136 + 104*k`, in `[[arm]]` order) |
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtobd::EstimateSample.v2")]
+#[type_name("rtobd::EstimateSample.v3")]
 pub struct EstimateSample {
     /// [`ESTIMATE_LAYOUT_VERSION`].
     pub layout_version: u32,
@@ -91,8 +132,14 @@ pub struct EstimateSample {
     pub mode: u32,
     /// [`fault`] bits.
     pub fault_flags: u32,
+    /// Number of valid entries at the start of `arms`.
+    pub arm_count: u32,
+    /// Always 0.
+    pub reserved: u32,
     /// Per-axis estimates; entries at and after `axis_count` are zero.
     pub axes: [AxisEstimate; MAX_AXES],
+    /// Per-arm tip wrenches; entries at and after `arm_count` are zero.
+    pub arms: [ArmEstimate; MAX_ARMS],
 }
 
 impl Default for EstimateSample {
@@ -104,7 +151,10 @@ impl Default for EstimateSample {
             monotonic_ns: 0,
             mode: Mode::Idle.as_u32(),
             fault_flags: 0,
+            arm_count: 0,
+            reserved: 0,
             axes: [AxisEstimate::default(); MAX_AXES],
+            arms: [ArmEstimate::default(); MAX_ARMS],
         }
     }
 }
@@ -113,6 +163,11 @@ impl EstimateSample {
     /// The valid axes (`axis_count` clamped to [`MAX_AXES`]).
     pub fn active_axes(&self) -> &[AxisEstimate] {
         &self.axes[..(self.axis_count as usize).min(MAX_AXES)]
+    }
+
+    /// The valid arms (`arm_count` clamped to [`MAX_ARMS`]).
+    pub fn active_arms(&self) -> &[ArmEstimate] {
+        &self.arms[..(self.arm_count as usize).min(MAX_ARMS)]
     }
 
     /// The mode, `None` for an unknown wire value.
@@ -134,7 +189,7 @@ pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 /// | 0 | 4 | `layout_version: u32` (= [`STATUS_LAYOUT_VERSION`]) |
 /// | 4 | 4 | `mode: u32` (see [`Mode`]) |
 /// | 8 | 4 | `fault_flags: u32` (see [`fault`]) |
-/// | 12 | 4 | `faulted_axis_mask: u32` (bit `k` = axis `k` reported a fault) |
+/// | 12 | 4 | `estimate_readers: u32` (estimate readers connected) |
 /// | 16 | 8 | `cycles: u64` (cycles run) |
 /// | 24 | 8 | `overruns: u64` (cycles that missed their deadline) |
 /// | 32 | 8 | `missed_frames: u64` (expected feedback frames that did not arrive) |
@@ -154,15 +209,14 @@ pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 /// | 112 | 8 | `publish_failures: u64` (samples of either topic lost in iceoryx2: loan or send failed) |
 /// | 120 | 8 | `notify_failures: u64` (wake-ups that failed; the samples were delivered) |
 /// | 128 | 8 | `reader_misses: u64` (estimate samples a reader's full buffer refused, summed over readers) |
-/// | 136 | 4 | `estimate_readers: u32` (estimate readers connected) |
-/// | 140 | 4 | `reserved: u32` (0) |
+/// | 136 | 8 | `faulted_axis_mask: u64` (bit `k` = axis `k` reported a fault) |
 ///
 /// The counters from `estimates_not_queued` on are the publisher thread's view as of the
 /// status sample before this one (it publishes this one). Nanosecond durations are `u32`
 /// (saturating at 4.29 s, far beyond any deadline).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtobd::StatusSample.v2")]
+#[type_name("rtobd::StatusSample.v3")]
 pub struct StatusSample {
     /// [`STATUS_LAYOUT_VERSION`].
     pub layout_version: u32,
@@ -170,8 +224,8 @@ pub struct StatusSample {
     pub mode: u32,
     /// [`fault`] bits.
     pub fault_flags: u32,
-    /// Bit `k` set: axis `k` reported a fault.
-    pub faulted_axis_mask: u32,
+    /// Estimate readers connected.
+    pub estimate_readers: u32,
     /// Cycles run since start.
     pub cycles: u64,
     /// Cycles that missed their deadline since start.
@@ -211,10 +265,8 @@ pub struct StatusSample {
     /// Estimate samples that a connected reader missed because its buffer was full,
     /// summed over readers.
     pub reader_misses: u64,
-    /// Estimate readers connected.
-    pub estimate_readers: u32,
-    /// Always 0.
-    pub reserved: u32,
+    /// Bit `k` set: axis `k` reported a fault.
+    pub faulted_axis_mask: u64,
 }
 
 impl Default for StatusSample {
@@ -223,7 +275,7 @@ impl Default for StatusSample {
             layout_version: STATUS_LAYOUT_VERSION,
             mode: Mode::Idle.as_u32(),
             fault_flags: 0,
-            faulted_axis_mask: 0,
+            estimate_readers: 0,
             cycles: 0,
             overruns: 0,
             missed_frames: 0,
@@ -243,8 +295,7 @@ impl Default for StatusSample {
             publish_failures: 0,
             notify_failures: 0,
             reader_misses: 0,
-            estimate_readers: 0,
-            reserved: 0,
+            faulted_axis_mask: 0,
         }
     }
 }
@@ -280,7 +331,16 @@ mod tests {
         assert_eq!(offset_of!(AxisEstimate, friction_nm), 48);
         assert_eq!(offset_of!(AxisEstimate, torque_cmd_nm), 56);
 
-        assert_eq!(size_of::<EstimateSample>(), 1056);
+        assert_eq!(size_of::<ArmEstimate>(), 104);
+        assert_eq!(align_of::<ArmEstimate>(), 8);
+        assert_eq!(offset_of!(ArmEstimate, force_base_n), 0);
+        assert_eq!(offset_of!(ArmEstimate, torque_base_nm), 24);
+        assert_eq!(offset_of!(ArmEstimate, force_tool_n), 48);
+        assert_eq!(offset_of!(ArmEstimate, torque_tool_nm), 72);
+        assert_eq!(offset_of!(ArmEstimate, valid), 96);
+        assert_eq!(offset_of!(ArmEstimate, reserved), 100);
+
+        assert_eq!(size_of::<EstimateSample>(), 4968);
         assert_eq!(align_of::<EstimateSample>(), 8);
         assert_eq!(offset_of!(EstimateSample, layout_version), 0);
         assert_eq!(offset_of!(EstimateSample, axis_count), 4);
@@ -288,15 +348,19 @@ mod tests {
         assert_eq!(offset_of!(EstimateSample, monotonic_ns), 16);
         assert_eq!(offset_of!(EstimateSample, mode), 24);
         assert_eq!(offset_of!(EstimateSample, fault_flags), 28);
-        assert_eq!(offset_of!(EstimateSample, axes), 32);
-        assert_eq!(size_of::<[AxisEstimate; MAX_AXES]>(), 1024);
+        assert_eq!(offset_of!(EstimateSample, arm_count), 32);
+        assert_eq!(offset_of!(EstimateSample, reserved), 36);
+        assert_eq!(offset_of!(EstimateSample, axes), 40);
+        assert_eq!(size_of::<[AxisEstimate; MAX_AXES]>(), 4096);
+        assert_eq!(offset_of!(EstimateSample, arms), 4136);
+        assert_eq!(size_of::<[ArmEstimate; MAX_ARMS]>(), 832);
 
         assert_eq!(size_of::<StatusSample>(), 144);
         assert_eq!(align_of::<StatusSample>(), 8);
         assert_eq!(offset_of!(StatusSample, layout_version), 0);
         assert_eq!(offset_of!(StatusSample, mode), 4);
         assert_eq!(offset_of!(StatusSample, fault_flags), 8);
-        assert_eq!(offset_of!(StatusSample, faulted_axis_mask), 12);
+        assert_eq!(offset_of!(StatusSample, estimate_readers), 12);
         assert_eq!(offset_of!(StatusSample, cycles), 16);
         assert_eq!(offset_of!(StatusSample, overruns), 24);
         assert_eq!(offset_of!(StatusSample, missed_frames), 32);
@@ -316,8 +380,7 @@ mod tests {
         assert_eq!(offset_of!(StatusSample, publish_failures), 112);
         assert_eq!(offset_of!(StatusSample, notify_failures), 120);
         assert_eq!(offset_of!(StatusSample, reader_misses), 128);
-        assert_eq!(offset_of!(StatusSample, estimate_readers), 136);
-        assert_eq!(offset_of!(StatusSample, reserved), 140);
+        assert_eq!(offset_of!(StatusSample, faulted_axis_mask), 136);
     }
 
     #[test]
@@ -346,6 +409,11 @@ mod tests {
         assert_eq!(s.active_axes().len(), 3);
         s.axis_count = 1000;
         assert_eq!(s.active_axes().len(), MAX_AXES);
+        assert!(s.active_arms().is_empty());
+        s.arm_count = 2;
+        assert_eq!(s.active_arms().len(), 2);
+        s.arm_count = 1000;
+        assert_eq!(s.active_arms().len(), MAX_ARMS);
         let st = StatusSample::default();
         assert_eq!(st.layout_version, STATUS_LAYOUT_VERSION);
         assert_eq!(st.last_fault_cycle, NO_FAULT_CYCLE);

@@ -41,8 +41,8 @@ pub mod truth;
 mod tests;
 
 pub use messages::{
-    fault, AxisEstimate, EstimateSample, Mode, StatusSample, ESTIMATE_LAYOUT_VERSION, MAX_AXES,
-    NO_FAULT_CYCLE, STATUS_LAYOUT_VERSION,
+    fault, ArmEstimate, AxisEstimate, EstimateSample, Mode, StatusSample, ESTIMATE_LAYOUT_VERSION,
+    MAX_ARMS, MAX_AXES, NO_FAULT_CYCLE, STATUS_LAYOUT_VERSION, TIP_FORCE_VALID, TIP_TORQUE_VALID,
 };
 pub use publisher::{
     EstimatePublisher, PublishFailure, PublishStats, SamplePublisher, StatusPublisher,

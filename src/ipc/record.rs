@@ -1,7 +1,10 @@
 //! Recording of received samples: CSV and MCAP writers, CSV reading and plotting, and
 //! drop accounting. Used by `rtob-log`; I/O, never on the real-time path.
 
-use super::{fault, AxisEstimate, EstimateSample, Mode, StatusSample, MAX_AXES};
+use super::{
+    fault, ArmEstimate, AxisEstimate, EstimateSample, Mode, StatusSample, MAX_ARMS, MAX_AXES,
+    TIP_FORCE_VALID, TIP_TORQUE_VALID,
+};
 use serde::Serialize;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -33,16 +36,50 @@ fn axis_values(a: &AxisEstimate) -> [f64; 8] {
     ]
 }
 
-/// The CSV header for `axes` axes (clamped to [`MAX_AXES`]), without line end:
-/// `t_s,monotonic_ns,cycle,mode,fault_flags,axis0_position_rad,...,axis0_torque_cmd_nm,axis1_...`.
+/// Per-arm CSV column suffixes, in [`arm_values`] order: the tip wrench in the base
+/// frame, then in the tool frame, then the [`ArmEstimate::valid`] bits.
+pub const ARM_COLUMNS: [&str; 13] = [
+    "tip_force_x_n",
+    "tip_force_y_n",
+    "tip_force_z_n",
+    "tip_torque_x_nm",
+    "tip_torque_y_nm",
+    "tip_torque_z_nm",
+    "tip_force_tool_x_n",
+    "tip_force_tool_y_n",
+    "tip_force_tool_z_n",
+    "tip_torque_tool_x_nm",
+    "tip_torque_tool_y_nm",
+    "tip_torque_tool_z_nm",
+    "tip_valid",
+];
+
+fn arm_values(a: &ArmEstimate) -> [f64; 13] {
+    let [fx, fy, fz] = a.force_base_n;
+    let [mx, my, mz] = a.torque_base_nm;
+    let [tfx, tfy, tfz] = a.force_tool_n;
+    let [tmx, tmy, tmz] = a.torque_tool_nm;
+    let valid = f64::from(a.valid);
+    [fx, fy, fz, mx, my, mz, tfx, tfy, tfz, tmx, tmy, tmz, valid]
+}
+
+/// The CSV header for `axes` axes and `arms` arms (clamped to [`MAX_AXES`] and
+/// [`MAX_ARMS`]), without line end: `t_s,monotonic_ns,cycle,mode,fault_flags`, then
+/// `axis0_position_rad,...,axis0_torque_cmd_nm,axis1_...` ([`AXIS_COLUMNS`]), then
+/// `arm0_tip_force_x_n,...,arm0_tip_valid,arm1_...` ([`ARM_COLUMNS`]).
 ///
 /// `t_s` is seconds since the first recorded sample, `monotonic_ns` the daemon's
 /// CLOCK_MONOTONIC stamp, `mode` the [`Mode`] wire value, `fault_flags` the [`fault`] bits.
-pub fn csv_header(axes: usize) -> String {
+pub fn csv_header(axes: usize, arms: usize) -> String {
     let mut h = String::from("t_s,monotonic_ns,cycle,mode,fault_flags");
     for k in 0..axes.min(MAX_AXES) {
         for c in AXIS_COLUMNS {
             let _ = write!(h, ",axis{k}_{c}");
+        }
+    }
+    for k in 0..arms.min(MAX_ARMS) {
+        for c in ARM_COLUMNS {
+            let _ = write!(h, ",arm{k}_{c}");
         }
     }
     h
@@ -52,20 +89,22 @@ pub fn csv_header(axes: usize) -> String {
 pub struct CsvRecorder<W: Write> {
     out: W,
     axes: usize,
+    arms: usize,
     t0_ns: Option<u64>,
     line: String,
 }
 
 impl<W: Write> CsvRecorder<W> {
-    /// Writes the header for `axes` axes.
-    pub fn new(mut out: W, axes: usize) -> io::Result<Self> {
-        let axes = axes.min(MAX_AXES);
-        writeln!(out, "{}", csv_header(axes))?;
+    /// Writes the header for `axes` axes and `arms` arms.
+    pub fn new(mut out: W, axes: usize, arms: usize) -> io::Result<Self> {
+        let (axes, arms) = (axes.min(MAX_AXES), arms.min(MAX_ARMS));
+        writeln!(out, "{}", csv_header(axes, arms))?;
         Ok(Self {
             out,
             axes,
+            arms,
             t0_ns: None,
-            line: String::with_capacity(64 + axes * 8 * 24),
+            line: String::with_capacity(64 + (axes * AXIS_COLUMNS.len() + arms * 13) * 24),
         })
     }
 
@@ -82,6 +121,11 @@ impl<W: Write> CsvRecorder<W> {
         );
         for a in &s.axes[..self.axes] {
             for v in axis_values(a) {
+                let _ = write!(self.line, ",{v}");
+            }
+        }
+        for a in &s.arms[..self.arms] {
+            for v in arm_values(a) {
                 let _ = write!(self.line, ",{v}");
             }
         }
@@ -116,6 +160,20 @@ fn axis_schema() -> serde_json::Value {
     json!({"type": "object", "properties": props})
 }
 
+/// JSON Schema of one arm in the estimate messages: its tip wrench ([`ArmJson`]).
+fn arm_schema() -> serde_json::Value {
+    let vector =
+        json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
+    json!({"type": "object", "properties": {
+        "force_base_n": vector,
+        "torque_base_nm": vector,
+        "force_tool_n": vector,
+        "torque_tool_nm": vector,
+        "force_valid": {"type": "boolean"},
+        "torque_valid": {"type": "boolean"},
+    }})
+}
+
 /// JSON Schema of the estimate messages (non-finite floats are `null`).
 pub fn estimate_json_schema() -> String {
     json!({
@@ -130,6 +188,7 @@ pub fn estimate_json_schema() -> String {
             "fault_flags": {"type": "integer"},
             "faults": {"type": "array", "items": {"type": "string"}},
             "axes": {"type": "array", "items": axis_schema()},
+            "arms": {"type": "array", "items": arm_schema()},
         }
     })
     .to_string()
@@ -143,7 +202,6 @@ pub fn status_json_schema() -> String {
         "layout_version",
         "mode",
         "fault_flags",
-        "faulted_axis_mask",
         "cycles",
         "overruns",
         "missed_frames",
@@ -172,6 +230,12 @@ pub fn status_json_schema() -> String {
         json!({"type": "array", "items": {"type": "string"}}),
     );
     props.insert("bus_load_pct".into(), json!({"type": "number"}));
+    // The faulted-axis mask is 64 bits wide, beyond a JSON reader's exact integers (2^53):
+    // the messages list the axes instead.
+    props.insert(
+        "faulted_axes".into(),
+        json!({"type": "array", "items": {"type": "integer"}}),
+    );
     json!({"title": "rtobd.StatusSample", "type": "object", "properties": props}).to_string()
 }
 
@@ -203,7 +267,31 @@ impl From<&AxisEstimate> for AxisJson {
     }
 }
 
-/// The message form of an estimate sample (only the `axis_count` valid axes).
+/// The message form of one arm's tip wrench.
+#[derive(Serialize)]
+struct ArmJson {
+    force_base_n: [f64; 3],
+    torque_base_nm: [f64; 3],
+    force_tool_n: [f64; 3],
+    torque_tool_nm: [f64; 3],
+    force_valid: bool,
+    torque_valid: bool,
+}
+
+impl From<&ArmEstimate> for ArmJson {
+    fn from(a: &ArmEstimate) -> Self {
+        Self {
+            force_base_n: a.force_base_n,
+            torque_base_nm: a.torque_base_nm,
+            force_tool_n: a.force_tool_n,
+            torque_tool_nm: a.torque_tool_nm,
+            force_valid: a.valid & TIP_FORCE_VALID != 0,
+            torque_valid: a.valid & TIP_TORQUE_VALID != 0,
+        }
+    }
+}
+
+/// The message form of an estimate sample (only the valid axes and arms).
 #[derive(Serialize)]
 struct EstimateJson {
     layout_version: u32,
@@ -214,6 +302,7 @@ struct EstimateJson {
     fault_flags: u32,
     faults: Vec<&'static str>,
     axes: Vec<AxisJson>,
+    arms: Vec<ArmJson>,
 }
 
 /// The message form of a status sample.
@@ -224,7 +313,7 @@ struct StatusJson {
     mode_name: &'static str,
     fault_flags: u32,
     faults: Vec<&'static str>,
-    faulted_axis_mask: u32,
+    faulted_axes: Vec<u32>,
     cycles: u64,
     overruns: u64,
     missed_frames: u64,
@@ -262,6 +351,7 @@ pub fn estimate_json(out: &mut Vec<u8>, s: &EstimateSample) {
         fault_flags: s.fault_flags,
         faults: fault::names(s.fault_flags).collect(),
         axes: s.active_axes().iter().map(AxisJson::from).collect(),
+        arms: s.active_arms().iter().map(ArmJson::from).collect(),
     };
     serde_json::to_writer(out, &m).expect("plain numbers and strings always serialise");
 }
@@ -274,7 +364,9 @@ pub fn status_json(out: &mut Vec<u8>, s: &StatusSample) {
         mode_name: mode_name(s.mode),
         fault_flags: s.fault_flags,
         faults: fault::names(s.fault_flags).collect(),
-        faulted_axis_mask: s.faulted_axis_mask,
+        faulted_axes: (0..u64::BITS)
+            .filter(|k| s.faulted_axis_mask >> k & 1 != 0)
+            .collect(),
         cycles: s.cycles,
         overruns: s.overruns,
         missed_frames: s.missed_frames,
@@ -480,11 +572,19 @@ impl Table {
             .filter(|k| self.column(&format!("axis{k}_position_rad")).is_some())
             .collect()
     }
+
+    /// Arms present (`arm{k}_tip_force_x_n` columns), ascending.
+    pub fn arms(&self) -> Vec<usize> {
+        (0..MAX_ARMS)
+            .filter(|k| self.column(&format!("arm{k}_{}", ARM_COLUMNS[0])).is_some())
+            .collect()
+    }
 }
 
 /// Renders a CSV recording (as written by [`CsvRecorder`]) into PNGs in `out_dir`: one
-/// `axis{k}.png` per axis (position, velocity, current, torques) and `rtob.png` with every
-/// axis's RTOB estimate. Returns the files written.
+/// `axis{k}.png` per axis (position, velocity, current, torques), `rtob.png` with every
+/// axis's RTOB estimate, and one `arm{k}_tip.png` per arm (the tip force and torque in
+/// the base frame). Returns the files written.
 pub fn plot_csv(csv: &Path, out_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     use crate::plot::{write_png, Panel, Series};
     use anyhow::Context;
@@ -588,6 +688,39 @@ pub fn plot_csv(csv: &Path, out_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 series,
             }],
         )?;
+        written.push(path);
+    }
+    for k in table.arms() {
+        let arm_col = |c: &str| -> anyhow::Result<&[f64]> {
+            table
+                .column(&format!("arm{k}_{c}"))
+                .with_context(|| format!("missing column arm{k}_{c}"))
+        };
+        let xyz = |prefix: &str, unit: &str| -> anyhow::Result<Vec<Series<'_>>> {
+            ["x", "y", "z"]
+                .into_iter()
+                .map(|c| {
+                    Ok(Series {
+                        label: c,
+                        values: arm_col(&format!("{prefix}_{c}_{unit}"))?,
+                    })
+                })
+                .collect()
+        };
+        let panels = [
+            Panel {
+                title: format!("arm {k}: tip force (base frame)"),
+                y_label: "N",
+                series: xyz("tip_force", "n")?,
+            },
+            Panel {
+                title: format!("arm {k}: tip torque (base frame; 6+ joints)"),
+                y_label: "N*m",
+                series: xyz("tip_torque", "nm")?,
+            },
+        ];
+        let path = out_dir.join(format!("arm{k}_tip.png"));
+        write_png(&path, t, window, &panels)?;
         written.push(path);
     }
     Ok(written)

@@ -135,7 +135,7 @@ fn status_round_trip() {
     let status = StatusSample {
         mode: Mode::FaultStop.as_u32(),
         fault_flags: fault::BUS_OFF | fault::ESTOP,
-        faulted_axis_mask: 0b101,
+        faulted_axis_mask: 1 << 63 | 0b101,
         cycles: 123_456,
         overruns: 3,
         wakeup_latency_max_ns: 81_000,
@@ -174,9 +174,9 @@ fn a_subscriber_that_never_reads_neither_blocks_nor_fails_the_publisher() {
     assert_eq!(stats.reader_misses, 10_000 - buffer);
     assert_eq!(stats.deliveries, buffer);
     assert_eq!(stats.readers, 1);
-    // Generous bound (debug build, shared CI core): 10 000 blocking sends would take far
-    // longer than this if the publisher waited for the reader.
-    assert!(elapsed < Duration::from_secs(5), "took {elapsed:?}");
+    // 10 000 sends take about 0.1 s here; a publisher that waited for the reader would
+    // never finish, so only a bound far above any slow host's time says anything.
+    assert!(elapsed < Duration::from_secs(60), "took {elapsed:?}");
 
     // The reader keeps the first SUBSCRIBER_BUFFER samples; its cycle counter shows the
     // gap after them.
@@ -373,24 +373,76 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
     assert_eq!(fresh.receive().map(|s| s.cycle), Some(cycle));
 }
 
+/// `counting_sample` with `arms` arms: arm k's base-frame force `[k+1, -cycle, 0.5]` N,
+/// torque `[0, 0, 0.25 k]` N*m, tool-frame values negated, force valid.
+fn sample_with_arms(cycle: u64, axes: u32, arms: u32) -> EstimateSample {
+    let mut s = counting_sample(cycle, axes);
+    s.arm_count = arms;
+    for (k, a) in s.arms[..arms as usize].iter_mut().enumerate() {
+        let force = [k as f64 + 1.0, -(cycle as f64), 0.5];
+        let torque = [0.0, 0.0, 0.25 * k as f64];
+        *a = ArmEstimate {
+            force_base_n: force,
+            torque_base_nm: torque,
+            force_tool_n: force.map(|v| -v),
+            torque_tool_nm: torque.map(|v| -v),
+            valid: TIP_FORCE_VALID,
+            reserved: 0,
+        };
+    }
+    s
+}
+
 #[test]
 fn csv_header_is_exact() {
-    assert_eq!(csv_header(0), "t_s,monotonic_ns,cycle,mode,fault_flags");
+    assert_eq!(csv_header(0, 0), "t_s,monotonic_ns,cycle,mode,fault_flags");
     assert_eq!(
-        csv_header(1),
+        csv_header(1, 0),
         "t_s,monotonic_ns,cycle,mode,fault_flags,axis0_position_rad,axis0_velocity_rad_s,\
          axis0_current_cmd_a,axis0_dob_nm,axis0_rtob_nm,axis0_gravity_nm,axis0_friction_nm,\
          axis0_torque_cmd_nm"
     );
-    let h2 = csv_header(2);
+    let h2 = csv_header(2, 0);
     assert!(h2.ends_with(",axis1_friction_nm,axis1_torque_cmd_nm"));
     assert_eq!(h2.split(',').count(), 5 + 2 * 8);
-    assert_eq!(csv_header(100), csv_header(MAX_AXES));
+    assert_eq!(csv_header(100, 100), csv_header(MAX_AXES, MAX_ARMS));
+    assert_eq!(
+        csv_header(1, 1).strip_prefix(csv_header(1, 0).as_str()),
+        Some(
+            ",arm0_tip_force_x_n,arm0_tip_force_y_n,arm0_tip_force_z_n,arm0_tip_torque_x_nm,\
+             arm0_tip_torque_y_nm,arm0_tip_torque_z_nm,arm0_tip_force_tool_x_n,\
+             arm0_tip_force_tool_y_n,arm0_tip_force_tool_z_n,arm0_tip_torque_tool_x_nm,\
+             arm0_tip_torque_tool_y_nm,arm0_tip_torque_tool_z_nm,arm0_tip_valid"
+        )
+    );
+    assert_eq!(
+        csv_header(MAX_AXES, MAX_ARMS).split(',').count(),
+        5 + 64 * 8 + 8 * 13
+    );
+}
+
+#[test]
+fn csv_rows_carry_every_arms_tip_wrench() {
+    let mut rec = CsvRecorder::new(Vec::new(), 1, 2).unwrap();
+    rec.write(&sample_with_arms(9, 1, 2)).unwrap();
+    let text = String::from_utf8(rec.finish().unwrap()).unwrap();
+    let row = text.lines().nth(1).unwrap();
+    // Axis 0 of cycle 9 (8 values; 9 * 1e-3 in shortest round-trip form), then arm 0 and
+    // arm 1: base force, base torque, tool force, tool torque, valid bits.
+    assert_eq!(
+        row,
+        "0.000000000,1009000000,9,2,0,9,-9,4.5,2.25,0.009000000000000001,10,8,18,\
+         1,-9,0.5,0,0,0,-1,9,-0.5,-0,-0,-0,1,\
+         2,-9,0.5,0,0,0.25,-2,9,-0.5,-0,-0,-0.25,1"
+    );
+    let table = Table::parse(&text).unwrap();
+    assert_eq!(table.arms(), vec![0, 1]);
+    assert_eq!(table.column("arm1_tip_force_x_n").unwrap(), &[2.0]);
 }
 
 #[test]
 fn csv_rows_round_trip_through_the_reader() {
-    let mut rec = CsvRecorder::new(Vec::new(), 2).unwrap();
+    let mut rec = CsvRecorder::new(Vec::new(), 2, 0).unwrap();
     let mut nan = counting_sample(5, 2);
     nan.axes[1].dob_nm = f64::NAN;
     for s in [counting_sample(3, 2), counting_sample(4, 2), nan] {
@@ -398,7 +450,7 @@ fn csv_rows_round_trip_through_the_reader() {
     }
     let text = String::from_utf8(rec.finish().unwrap()).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some(csv_header(2).as_str()));
+    assert_eq!(lines.next(), Some(csv_header(2, 0).as_str()));
     assert!(lines
         .next()
         .unwrap()
@@ -502,9 +554,33 @@ fn mcap_recording_reads_back_with_the_mcap_crate() {
         .enumerate()
         .all(|(k, m)| m.sequence == k as u32 && m.log_time == t0 + k as u64 * 1_000_000));
     let first = String::from_utf8(estimates[0].data.to_vec()).unwrap();
-    assert!(first.starts_with(r#"{"layout_version":2,"cycle":0,"monotonic_ns":1000000000,"mode":2,"mode_name":"bilateral","fault_flags":4,"faults":["DRIVE_FAULT"],"axes":[{"position_rad":0.0,"#), "{first}");
+    assert!(first.starts_with(r#"{"layout_version":3,"cycle":0,"monotonic_ns":1000000000,"mode":2,"mode_name":"bilateral","fault_flags":4,"faults":["DRIVE_FAULT"],"axes":[{"position_rad":0.0,"#), "{first}");
     assert!(first.contains(r#""rtob_nm":null"#), "{first}");
     assert_eq!(first.matches("position_rad").count(), 2);
+    assert!(first.ends_with(r#""arms":[]}"#), "{first}");
+}
+
+#[test]
+fn json_messages_carry_the_tip_wrench_and_the_faulted_axes() {
+    let mut out = Vec::new();
+    record::estimate_json(&mut out, &sample_with_arms(4, 1, 1));
+    let text = String::from_utf8(out).unwrap();
+    assert!(
+        text.ends_with(
+            r#""arms":[{"force_base_n":[1.0,-4.0,0.5],"torque_base_nm":[0.0,0.0,0.0],"force_tool_n":[-1.0,4.0,-0.5],"torque_tool_nm":[-0.0,-0.0,-0.0],"force_valid":true,"torque_valid":false}]}"#
+        ),
+        "{text}"
+    );
+    // A 64-bit mask is beyond JSON's exact integers: the axes are listed.
+    let mut out = Vec::new();
+    let status = StatusSample {
+        faulted_axis_mask: 1 << 63 | 1 << 40 | 0b10,
+        ..StatusSample::default()
+    };
+    record::status_json(&mut out, &status);
+    let text = String::from_utf8(out).unwrap();
+    assert!(text.contains(r#""faulted_axes":[1,40,63]"#), "{text}");
+    assert!(!text.contains("faulted_axis_mask"), "{text}");
 }
 
 #[test]
@@ -524,9 +600,9 @@ fn plot_csv_renders_pngs() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("rec.csv");
-    let mut rec = CsvRecorder::new(std::fs::File::create(&csv).unwrap(), 2).unwrap();
+    let mut rec = CsvRecorder::new(std::fs::File::create(&csv).unwrap(), 2, 1).unwrap();
     for cycle in 0..300 {
-        rec.write(&counting_sample(cycle, 2)).unwrap();
+        rec.write(&sample_with_arms(cycle, 2, 1)).unwrap();
     }
     rec.finish().unwrap();
     let written = record::plot_csv(&csv, &dir.join("png")).unwrap();
@@ -534,7 +610,10 @@ fn plot_csv_renders_pngs() {
         .iter()
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names, ["axis0.png", "axis1.png", "rtob.png"]);
+    assert_eq!(
+        names,
+        ["axis0.png", "axis1.png", "rtob.png", "arm0_tip.png"]
+    );
     for p in &written {
         let bytes = std::fs::read(p).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");

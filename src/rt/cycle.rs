@@ -17,6 +17,7 @@ use crate::drive::cia402::NodeId;
 use crate::drive::{
     AnyDrive, CanFrame, Consumed, DriveClock, DriveProtocol, PowerRequest, ProtocolKind,
 };
+use crate::model::arm::TipWrench;
 use crate::wire::MAX_AXES;
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use std::sync::Arc;
@@ -102,7 +103,7 @@ pub enum Event {
     },
     FaultLatched {
         flags: u32,
-        axis_mask: u32,
+        axis_mask: u64,
         cycle: u64,
     },
     FaultCleared {
@@ -153,6 +154,7 @@ pub struct LoopStats {
 /// Per-cycle snapshot for telemetry (shared-memory publishing).
 pub trait Telemetry {
     /// Called once per cycle from the real-time thread: must not block or allocate.
+    /// `arms` holds each `[[arm]]`'s tip wrench from this cycle's RTOB estimates.
     fn on_cycle(
         &mut self,
         cycle: u64,
@@ -160,6 +162,7 @@ pub trait Telemetry {
         mode: Mode,
         fault_flags: u32,
         axes: &[AxisOutput],
+        arms: &[TipWrench],
     );
     /// Called every `status_every` cycles (not necessarily cheap, but must not block).
     fn on_status(&mut self, mode: Mode, latch: &FaultLatch, stats: &LoopStats);
@@ -169,7 +172,7 @@ pub trait Telemetry {
 pub struct NoTelemetry;
 
 impl Telemetry for NoTelemetry {
-    fn on_cycle(&mut self, _: u64, _: u64, _: Mode, _: u32, _: &[AxisOutput]) {}
+    fn on_cycle(&mut self, _: u64, _: u64, _: Mode, _: u32, _: &[AxisOutput], _: &[TipWrench]) {}
     fn on_status(&mut self, _: Mode, _: &FaultLatch, _: &LoopStats) {}
 }
 
@@ -269,6 +272,9 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     controller: Controller,
     latch: FaultLatch,
     outputs: Vec<AxisOutput>,
+    /// Each arm's tip wrench, computed after the commands are sent (off the
+    /// feedback-to-command path).
+    tips: Vec<TipWrench>,
     theta: Vec<Option<f64>>,
     frames: Vec<CanFrame>,
     stats: LoopStats,
@@ -310,12 +316,14 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         let axes: Vec<AxisLink> = drives
             .into_iter()
             .map(|(drive, limits)| {
-                let (heartbeat, expected_feedback) = match (&drive, drive.kind()) {
+                let heartbeat = match (&drive, drive.kind()) {
                     (AnyDrive::Cia402(d), ProtocolKind::Cia402Cst) => {
-                        (Some(HeartbeatConsumer::new(d.node(), timeout_us)), 2)
+                        Some(HeartbeatConsumer::new(d.node(), timeout_us))
                     }
-                    _ => (None, 1),
+                    _ => None,
                 };
+                // The TPDOs of the axis's PDO mapping per SYNC, or the one MIT reply.
+                let expected_feedback = drive.feedback_frames_per_cycle();
                 AxisLink {
                     drive,
                     heartbeat,
@@ -332,6 +340,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             })
             .collect();
         let n = axes.len();
+        let arm_count = controller.arm_count();
         let now = bus.now_ns();
         Self {
             bus,
@@ -341,6 +350,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             controller,
             latch: FaultLatch::default(),
             outputs: vec![AxisOutput::default(); n],
+            tips: vec![TipWrench::default(); arm_count],
             theta: vec![None; n],
             frames: Vec::with_capacity(4 * n + 4),
             stats: LoopStats {
@@ -943,6 +953,9 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         } else {
             self.send_failures_in_row = 0;
         }
+        for (k, tip) in self.tips.iter_mut().enumerate() {
+            *tip = self.controller.tip_wrench(k).unwrap_or_default();
+        }
         let mode = self.controller.mode();
         self.telemetry.on_cycle(
             self.stats.cycles,
@@ -950,6 +963,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             mode,
             self.latch.flags(),
             &self.outputs,
+            &self.tips,
         );
     }
 

@@ -79,7 +79,7 @@ pub enum CalibError {
          procedure again",
         crate::safety::describe_faults(*flags)
     )]
-    AxisFault { flags: u32, axis_mask: u32 },
+    AxisFault { flags: u32, axis_mask: u64 },
 }
 
 impl From<IdentError> for CalibError {

@@ -1,6 +1,7 @@
 //! Per-axis configuration and [`AnyDrive`], the enum over every [`DriveProtocol`]
 //! implementation (static dispatch, no allocation).
 
+use super::cia402::startup::CstPdoMapping;
 use super::cia402::{Cia402CstDrive, NodeId};
 use super::mit::{MitDrive, MitFlavor, MitLimits, MitLimitsCheckError};
 use super::protocol::{
@@ -29,6 +30,8 @@ pub struct AxisConfig {
     pub node_id: u8,
     /// MIT: CAN id the motor replies on ("master id", 0..=0x7FF); ignored for CiA 402.
     pub mit_reply_id: u16,
+    /// CiA 402: which PDOs the cyclic exchange uses; ignored for MIT.
+    pub pdo_mapping: CstPdoMapping,
     /// Scaling.
     pub scaling: AxisScaling,
     /// Largest torque command magnitude, N*m (> 0).
@@ -76,12 +79,15 @@ impl AnyDrive {
             ProtocolKind::Cia402Cst => {
                 let node = NodeId::new(cfg.node_id)
                     .map_err(|_| AxisConfigBuildError::NodeIdOutOfRange(cfg.node_id))?;
-                Ok(Self::Cia402(Cia402CstDrive::new(
-                    node,
-                    s.increments_per_rad,
-                    s.rated_torque_mnm,
-                    cfg.torque_limit_nm,
-                )?))
+                Ok(Self::Cia402(
+                    Cia402CstDrive::new(
+                        node,
+                        s.increments_per_rad,
+                        s.rated_torque_mnm,
+                        cfg.torque_limit_nm,
+                    )?
+                    .with_pdo_mapping(cfg.pdo_mapping),
+                ))
             }
             ProtocolKind::MitCubeMars | ProtocolKind::MitDamiao => {
                 let flavor = if cfg.protocol == ProtocolKind::MitDamiao {
@@ -138,6 +144,12 @@ impl DriveProtocol for AnyDrive {
             Self::Mit(d) => d.command_frames(torque_nm),
         }
     }
+    fn feedback_frames_per_cycle(&self) -> u8 {
+        match self {
+            Self::Cia402(d) => d.feedback_frames_per_cycle(),
+            Self::Mit(d) => d.feedback_frames_per_cycle(),
+        }
+    }
     fn consume(&mut self, frame: &CanFrame) -> Result<Consumed, FrameDecodeError> {
         match self {
             Self::Cia402(d) => d.consume(frame),
@@ -161,6 +173,7 @@ mod tests {
             protocol,
             node_id: 3,
             mit_reply_id: 0,
+            pdo_mapping: CstPdoMapping::Standard,
             scaling: AxisScaling {
                 increments_per_rad: 4096.0 / std::f64::consts::TAU,
                 rated_torque_mnm: 2000,
@@ -189,6 +202,21 @@ mod tests {
         }
         let d = AnyDrive::from_config(&cfg(ProtocolKind::Cia402Cst)).unwrap();
         assert_eq!(d.rx_ids().as_slice()[0], 0x183);
+        assert_eq!(d.feedback_frames_per_cycle(), 2);
+        let mut c = cfg(ProtocolKind::Cia402Cst);
+        c.pdo_mapping = CstPdoMapping::Compact;
+        let d = AnyDrive::from_config(&c).unwrap();
+        // TPDO1 0x183, EMCY 0x083, heartbeat 0x703, SDO 0x583: no TPDO2 0x283
+        assert_eq!(d.rx_ids().as_slice(), &[0x183, 0x083, 0x703, 0x583]);
+        assert_eq!(d.feedback_frames_per_cycle(), 1);
+        // MIT ignores the CiA 402 mapping: one reply per command
+        c.protocol = ProtocolKind::MitDamiao;
+        assert_eq!(
+            AnyDrive::from_config(&c)
+                .unwrap()
+                .feedback_frames_per_cycle(),
+            1
+        );
     }
 
     #[test]

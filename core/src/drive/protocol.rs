@@ -26,7 +26,8 @@ pub enum DriveClock {
 /// Which wire protocol an axis speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ProtocolKind {
-    /// CANopen CiA 402, cyclic synchronous torque (mode 10), RPDO1/TPDO1/TPDO2 + SYNC.
+    /// CANopen CiA 402, cyclic synchronous torque (mode 10), SYNC + RPDO1/TPDO1 (+ TPDO2
+    /// with the standard mapping, see `cia402::startup::CstPdoMapping`).
     Cia402Cst,
     /// MIT mode, CubeMars AK series (reply: `data[0]` = motor id, 6 or 8 bytes).
     MitCubeMars,
@@ -247,6 +248,12 @@ pub trait DriveProtocol {
     /// output). The torque is checked even when the drive is not enabled; while not
     /// enabled, zero torque is sent.
     fn command_frames(&mut self, torque_nm: f64) -> Result<CycleFrames, CommandEncodeError>;
+
+    /// Feedback frames the drive sends per cycle (CiA 402: TPDOs per SYNC; MIT: the one
+    /// reply): the exchange is complete once this many arrived. Default 1.
+    fn feedback_frames_per_cycle(&self) -> u8 {
+        1
+    }
 
     /// Consume one received frame. On error nothing changes.
     fn consume(&mut self, frame: &CanFrame) -> Result<Consumed, FrameDecodeError>;

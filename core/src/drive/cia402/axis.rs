@@ -1,7 +1,8 @@
 //! [`Cia402CstDrive`]: a CiA 402 drive in cyclic synchronous torque mode behind the
 //! [`DriveProtocol`] trait. Per cycle the host sends RPDO1 (controlword + target torque);
 //! the bus layer sends one SYNC per cycle for all drives; each drive answers with
-//! TPDO1 (statusword, torque, position) and TPDO2 (velocity).
+//! TPDO1 (statusword, torque, position) and, with [`CstPdoMapping::Standard`], TPDO2
+//! (velocity actual; [`CstPdoMapping::Compact`] leaves it out).
 
 use super::emcy::Emcy;
 use super::heartbeat::decode_heartbeat;
@@ -9,7 +10,7 @@ use super::objects::{per_mille_to_torque_nm, torque_nm_to_per_mille};
 use super::pdo::sign_extend;
 use super::pdo::PdoBits;
 use super::sdo::SdoResponse;
-use super::startup::{TPDO1_MAPPING, TPDO2_MAPPING};
+use super::startup::{CstPdoMapping, TPDO1_MAPPING, TPDO2_MAPPING};
 use super::state::{next_controlword, PowerState, PowerTarget};
 use super::{NodeId, COB_EMCY, COB_HEARTBEAT, COB_RPDO1, COB_SDO_TX, COB_TPDO1, COB_TPDO2};
 use crate::drive::protocol::{
@@ -26,6 +27,7 @@ pub struct Cia402CstDrive {
     increments_per_rad: f64,
     rated_torque_mnm: u32,
     torque_limit_nm: f64,
+    pdo_mapping: CstPdoMapping,
     target: PowerTarget,
     last_cw: u16,
     state: Option<PowerState>,
@@ -35,7 +37,8 @@ pub struct Cia402CstDrive {
 impl Cia402CstDrive {
     /// Axis on `node`; `increments_per_rad` (finite, > 0) scales 0x6064 / 0x606C,
     /// `rated_torque_mnm` (0x6076, mN*m, > 0) scales 0x6071 / 0x6077, commands are limited
-    /// to `+-torque_limit_nm` N*m (finite, > 0, at most 32767 per mille). Starts disabled.
+    /// to `+-torque_limit_nm` N*m (finite, > 0, at most 32767 per mille). Starts disabled,
+    /// with [`CstPdoMapping::Standard`] (see [`Self::with_pdo_mapping`]).
     pub fn new(
         node: NodeId,
         increments_per_rad: f64,
@@ -58,11 +61,40 @@ impl Cia402CstDrive {
             increments_per_rad,
             rated_torque_mnm,
             torque_limit_nm,
+            pdo_mapping: CstPdoMapping::Standard,
             target: PowerTarget::SwitchOnDisabled,
             last_cw: 0,
             state: None,
             feedback: Feedback::UNKNOWN,
         })
+    }
+
+    /// The same axis exchanging the PDOs of `mapping` (the start-up plan must install the
+    /// same one). With [`CstPdoMapping::Compact`] TPDO2 is not received, and
+    /// [`Feedback::velocity_rad_s`] stays 0: the drive sends no velocity.
+    pub const fn with_pdo_mapping(mut self, mapping: CstPdoMapping) -> Self {
+        self.pdo_mapping = mapping;
+        self
+    }
+
+    /// The PDO mapping this axis decodes.
+    pub const fn pdo_mapping(&self) -> CstPdoMapping {
+        self.pdo_mapping
+    }
+
+    /// The CAN ids a CiA 402 axis on `node` with `mapping` receives: its TPDOs (in the
+    /// mapping's order), EMCY, heartbeat and SDO responses.
+    pub fn rx_ids_of(node: NodeId, mapping: CstPdoMapping) -> CanIdList {
+        let mut ids = [0u32; 8];
+        let mut len = 0;
+        let tpdos = mapping.pdos().iter().filter(|(ch, _)| !ch.is_rpdo());
+        let tpdo_ids = tpdos.map(|(ch, _)| u32::from(ch.default_cob_id(node)));
+        let services = [COB_EMCY, COB_HEARTBEAT, COB_SDO_TX].map(|fc| u32::from(node.cob_id(fc)));
+        for (slot, id) in ids.iter_mut().zip(tpdo_ids.chain(services)) {
+            *slot = id;
+            len += 1;
+        }
+        CanIdList::new(&ids[..len])
     }
 
     /// The node id.
@@ -103,14 +135,12 @@ impl DriveProtocol for Cia402CstDrive {
     }
 
     fn rx_ids(&self) -> CanIdList {
-        let n = self.node;
-        CanIdList::new(&[
-            u32::from(n.cob_id(COB_TPDO1)),
-            u32::from(n.cob_id(COB_TPDO2)),
-            u32::from(n.cob_id(COB_EMCY)),
-            u32::from(n.cob_id(COB_HEARTBEAT)),
-            u32::from(n.cob_id(COB_SDO_TX)),
-        ])
+        Self::rx_ids_of(self.node, self.pdo_mapping)
+    }
+
+    /// The mapping's TPDOs: 2 ([`CstPdoMapping::Standard`]) or 1 (compact) per SYNC.
+    fn feedback_frames_per_cycle(&self) -> u8 {
+        self.pdo_mapping.tpdos_per_sync()
     }
 
     fn owns(&self, frame: &CanFrame) -> bool {
@@ -195,7 +225,7 @@ impl DriveProtocol for Cia402CstDrive {
             fb.position_updates = fb.position_updates.wrapping_add(1);
             self.feedback.status = self.status_of(state);
             Ok(Consumed::Feedback)
-        } else if id == u32::from(n.cob_id(COB_TPDO2)) {
+        } else if id == u32::from(n.cob_id(COB_TPDO2)) && self.pdo_mapping.carries_velocity() {
             let v = TPDO2_MAPPING.decode(id, frame)?;
             let vel = v.get(0).unwrap_or(0);
             self.feedback.velocity_rad_s = self.increments_to_rad(sign_extend(vel, PdoBits::B32));
@@ -248,6 +278,34 @@ mod tests {
         assert!(d.owns(&CanFrame::new(0x283, &[0; 4]).unwrap()));
         assert!(!d.owns(&CanFrame::new(0x184, &[0; 8]).unwrap()));
         assert_eq!(d.kind(), ProtocolKind::Cia402Cst);
+    }
+
+    #[test]
+    fn compact_mapping_expects_no_tpdo2() {
+        let mut d = drive().with_pdo_mapping(CstPdoMapping::Compact);
+        assert_eq!(d.pdo_mapping(), CstPdoMapping::Compact);
+        // TPDO1 0x183, EMCY 0x083, heartbeat 0x703, SDO 0x583
+        assert_eq!(d.rx_ids().as_slice(), &[0x183, 0x083, 0x703, 0x583]);
+        assert_eq!(d.feedback_frames_per_cycle(), 1);
+        assert_eq!(drive().feedback_frames_per_cycle(), 2);
+        // TPDO1 is decoded as in the standard mapping: one frame is the whole sample.
+        let f = tpdo1(0x0237, -150, 1024);
+        assert_eq!(d.consume(&f), Ok(Consumed::Feedback));
+        let fb = d.feedback();
+        assert!((fb.position_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!((fb.torque_nm + 0.3).abs() < 1e-12);
+        assert_eq!((fb.updates, fb.position_updates), (1, 1));
+        assert_eq!(fb.velocity_rad_s, 0.0);
+        // A velocity frame on 0x283 is not this axis's: not owned, refused, nothing changes.
+        let v = CanFrame::new(0x283, &[0x00, 0xF8, 0xFF, 0xFF]).unwrap();
+        assert!(!d.owns(&v));
+        assert_eq!(d.consume(&v), Err(FrameDecodeError::UnknownId(0x283)));
+        assert_eq!(d.feedback(), fb);
+        // The command is the standard RPDO1: controlword 0x000F, 1 N*m = 500 per mille.
+        d.set_power(PowerRequest::Enable);
+        let c = d.command_frames(1.0).unwrap();
+        assert_eq!(c.as_slice()[0].id(), 0x203);
+        assert_eq!(c.as_slice()[0].data(), &[0x0F, 0x00, 0xF4, 0x01]);
     }
 
     #[test]

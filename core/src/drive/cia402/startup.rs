@@ -43,6 +43,62 @@ pub const TPDO2_MAPPING: PdoMapping = fixed(PdoMapping::new(&[PdoEntry::new(
     PdoBits::B32,
 )]));
 
+/// Which PDOs carry a CST axis's cyclic exchange (every one synchronous, transmission
+/// type 1, on its predefined COB-ID). The host's velocity is its position-based estimate
+/// with either mapping: the control path never reads the drive's velocity actual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum CstPdoMapping {
+    /// RPDO1 ([`RPDO1_MAPPING`], 4 bytes), TPDO1 ([`TPDO1_MAPPING`], 8 bytes) and TPDO2
+    /// ([`TPDO2_MAPPING`], velocity actual, 4 bytes).
+    #[default]
+    Standard,
+    /// RPDO1 and TPDO1 only: TPDO2 is disabled (0x1801:1 bit 31), so the drive sends one
+    /// frame per SYNC and the bus carries no velocity actual.
+    Compact,
+}
+
+const STANDARD_PDOS: [(PdoChannel, PdoMapping); 3] = [
+    (PdoChannel::Rpdo1, RPDO1_MAPPING),
+    (PdoChannel::Tpdo1, TPDO1_MAPPING),
+    (PdoChannel::Tpdo2, TPDO2_MAPPING),
+];
+const COMPACT_PDOS: [(PdoChannel, PdoMapping); 2] = [
+    (PdoChannel::Rpdo1, RPDO1_MAPPING),
+    (PdoChannel::Tpdo1, TPDO1_MAPPING),
+];
+
+impl CstPdoMapping {
+    /// The PDOs exchanged every cycle, with their mappings: the host's RPDO first, then
+    /// the drive's TPDOs in the order it sends them after SYNC.
+    pub const fn pdos(self) -> &'static [(PdoChannel, PdoMapping)] {
+        match self {
+            Self::Standard => &STANDARD_PDOS,
+            Self::Compact => &COMPACT_PDOS,
+        }
+    }
+
+    /// PDOs the start-up plan must disable because this mapping leaves them out (a
+    /// drive's default TPDO2 would otherwise keep answering SYNC).
+    pub const fn disabled_pdos(self) -> &'static [PdoChannel] {
+        match self {
+            Self::Standard => &[],
+            Self::Compact => &[PdoChannel::Tpdo2],
+        }
+    }
+
+    /// Feedback frames (TPDOs) the drive sends per SYNC: 2 standard, 1 compact.
+    pub fn tpdos_per_sync(self) -> u8 {
+        self.pdos().iter().filter(|(ch, _)| !ch.is_rpdo()).count() as u8
+    }
+
+    /// `true` if a TPDO carries the drive's velocity actual (0x606C).
+    pub fn carries_velocity(self) -> bool {
+        self.pdos()
+            .iter()
+            .any(|(_, m)| m.entries().iter().any(|e| e.addr.index == VELOCITY_ACTUAL))
+    }
+}
+
 /// Drive reaction to loss of the host (object 0x6007 abort connection option code).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(i16)]
@@ -78,6 +134,8 @@ pub struct CstStartupConfig {
     /// How long the drive may take from NMT reset communication to its boot-up message,
     /// ms (real drives: tens to hundreds of ms; bring-up waits for it, bounded).
     pub boot_timeout_ms: u32,
+    /// Which PDOs the cyclic exchange uses.
+    pub pdo_mapping: CstPdoMapping,
 }
 
 /// Why a startup plan could not be built.
@@ -111,8 +169,9 @@ pub const fn consumer_heartbeat_value(node: NodeId, time_ms: u16) -> u32 {
     ((node.get() as u32) << 16) | time_ms as u32
 }
 
-/// The ordered SDO writes: mode 10 (0x6060), RPDO1 / TPDO1 / TPDO2 mappings with
-/// transmission type 1, (optionally unused PDOs off), producer heartbeat (0x1017),
+/// The ordered SDO writes: mode 10 (0x6060), the PDOs of [`CstStartupConfig::pdo_mapping`]
+/// with transmission type 1 (RPDO1 / TPDO1 / TPDO2, or RPDO1 / TPDO1 and TPDO2 disabled),
+/// (optionally unused PDOs off), producer heartbeat (0x1017),
 /// consumer heartbeat of the host (0x1016:1), host loss reaction (0x6007), cycle
 /// period (0x1006), RPDO1 deadline (0x1400:5, when set). Every write expects a 0x60
 /// download confirmation.
@@ -135,17 +194,16 @@ pub fn cst_startup_plan(cfg: &CstStartupConfig) -> Result<Vec<SdoRequest>, Start
         0,
         SdoData::from_i8(MODE_CST),
     )];
-    for (ch, map) in [
-        (PdoChannel::Rpdo1, &RPDO1_MAPPING),
-        (PdoChannel::Tpdo1, &TPDO1_MAPPING),
-        (PdoChannel::Tpdo2, &TPDO2_MAPPING),
-    ] {
+    for (ch, map) in cfg.pdo_mapping.pdos() {
         w.extend(pdo_config_writes(
-            ch,
+            *ch,
             ch.default_cob_id(n),
             map,
             TRANSMISSION_SYNC_EVERY,
         )?);
+    }
+    for &ch in cfg.pdo_mapping.disabled_pdos() {
+        w.push(pdo_disable_write(ch, ch.default_cob_id(n))?);
     }
     if cfg.disable_unused_pdos {
         for ch in [
@@ -206,6 +264,7 @@ mod tests {
             rpdo_timeout_ms: 0,
             disable_unused_pdos: false,
             boot_timeout_ms: 2000,
+            pdo_mapping: CstPdoMapping::Standard,
         }
     }
 
@@ -275,6 +334,65 @@ mod tests {
         assert_eq!(
             plan.last().unwrap().to_frame(n).raw_data(),
             [0x2B, 0x00, 0x14, 0x05, 0x0C, 0x00, 0, 0]
+        );
+    }
+
+    #[test]
+    fn mapping_choices() {
+        use PdoChannel::*;
+        let chans = |m: CstPdoMapping| m.pdos().iter().map(|p| p.0).collect::<Vec<_>>();
+        assert_eq!(chans(CstPdoMapping::Standard), [Rpdo1, Tpdo1, Tpdo2]);
+        assert_eq!(chans(CstPdoMapping::Compact), [Rpdo1, Tpdo1]);
+        assert_eq!(CstPdoMapping::Compact.disabled_pdos(), &[Tpdo2]);
+        assert!(CstPdoMapping::Standard.disabled_pdos().is_empty());
+        assert_eq!(CstPdoMapping::Standard.tpdos_per_sync(), 2);
+        assert_eq!(CstPdoMapping::Compact.tpdos_per_sync(), 1);
+        assert!(CstPdoMapping::Standard.carries_velocity());
+        assert!(!CstPdoMapping::Compact.carries_velocity());
+        assert_eq!(CstPdoMapping::default(), CstPdoMapping::Standard);
+        // The compact TPDO1 is the standard one: statusword, torque actual, position
+        // actual, 16 + 16 + 32 = 64 bits.
+        assert_eq!(CstPdoMapping::Compact.pdos()[1].1, TPDO1_MAPPING);
+    }
+
+    #[test]
+    fn compact_plan_disables_tpdo2_instead_of_mapping_it() {
+        let standard = cst_startup_plan(&cfg()).unwrap();
+        let mut c = cfg();
+        c.pdo_mapping = CstPdoMapping::Compact;
+        let plan = cst_startup_plan(&c).unwrap();
+        let n = c.node;
+        let raw = |p: &[SdoRequest]| -> Vec<[u8; 8]> {
+            p.iter().map(|r| r.to_frame(n).raw_data()).collect()
+        };
+        // 1 mode + 7 RPDO1 + 8 TPDO1 writes, then TPDO2 off, then the 4 supervision writes.
+        assert_eq!(plan.len(), 1 + 7 + 8 + 1 + 4);
+        // Mode, RPDO1 and TPDO1 exactly as in the standard plan (checked byte for byte in
+        // `plan_exact_frames`).
+        assert_eq!(raw(&plan[..16]), raw(&standard[..16]));
+        // TPDO2 off: 0x1801:1 = 0x80000285 (bit 31 set: not valid), expedited 4 bytes
+        // (0x23), index 01 18, sub 01, value 85 02 00 80.
+        assert_eq!(
+            plan[16].to_frame(n).raw_data(),
+            [0x23, 0x01, 0x18, 0x01, 0x85, 0x02, 0x00, 0x80]
+        );
+        // Nothing is written to TPDO2's mapping 0x1A01 or transmission type 0x1801:2.
+        assert!(plan
+            .iter()
+            .all(|r| r.to_frame(n).raw_data()[1..3] != [0x01, 0x1A]
+                && r.to_frame(n).raw_data()[..4] != [0x2F, 0x01, 0x18, 0x02]));
+        // The rest as in the standard plan: 0x1017, 0x1016:1, 0x6007, 0x1006.
+        assert_eq!(raw(&plan[17..]), raw(&standard[22..]));
+        // With the unused PDOs off too, TPDO2 is disabled once, before them.
+        c.disable_unused_pdos = true;
+        let plan = cst_startup_plan(&c).unwrap();
+        assert_eq!(plan.len(), 21 + 5);
+        let tpdo2_off = [0x23, 0x01, 0x18, 0x01, 0x85, 0x02, 0x00, 0x80];
+        assert_eq!(raw(&plan).iter().filter(|f| **f == tpdo2_off).count(), 1);
+        // RPDO2 off right after it: 0x1401:1 = 0x80000305
+        assert_eq!(
+            plan[17].to_frame(n).raw_data(),
+            [0x23, 0x01, 0x14, 0x01, 0x05, 0x03, 0x00, 0x80]
         );
     }
 

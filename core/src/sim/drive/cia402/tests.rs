@@ -7,7 +7,9 @@ use crate::drive::cia402::heartbeat::encode_heartbeat;
 use crate::drive::cia402::nmt::NmtCommand;
 use crate::drive::cia402::nmt::{encode_nmt, encode_sync, NmtTarget};
 use crate::drive::cia402::sdo::{match_response_frame, SdoData, SdoMatchError, SdoRequest};
-use crate::drive::cia402::startup::{cst_startup_plan, CstStartupConfig, HostLossReaction};
+use crate::drive::cia402::startup::{
+    cst_startup_plan, CstPdoMapping, CstStartupConfig, HostLossReaction,
+};
 use crate::drive::cia402::Cia402CstDrive;
 use crate::drive::protocol::{AxisStatus, Consumed, DriveProtocol, PowerRequest};
 use crate::model::{FrictionParams, JointParams, LinkParams};
@@ -149,6 +151,12 @@ impl Rig {
 
     /// The start-up plan (every write acknowledged), then NMT start.
     pub fn start_up(&mut self, reaction: HostLossReaction) {
+        self.start_up_mapped(reaction, CstPdoMapping::Standard);
+    }
+
+    /// [`Self::start_up`] with the PDOs of `mapping`; the host axis decodes the same.
+    pub fn start_up_mapped(&mut self, reaction: HostLossReaction, mapping: CstPdoMapping) {
+        self.host = self.host.with_pdo_mapping(mapping);
         let plan = cst_startup_plan(&CstStartupConfig {
             node: node(),
             producer_heartbeat_ms: 100,
@@ -159,6 +167,7 @@ impl Rig {
             rpdo_timeout_ms: 5,
             disable_unused_pdos: true,
             boot_timeout_ms: 2000,
+            pdo_mapping: mapping,
         })
         .unwrap();
         for req in plan {
@@ -482,6 +491,58 @@ fn heartbeat_producer_follows_0x1017() {
     assert_eq!(times.len(), 10, "{times:?}");
     assert!(times.windows(2).all(|w| w[1] - w[0] == 100_000));
     assert!(r.heartbeats.iter().all(|h| h.1 == NmtState::Operational));
+}
+
+/// The compact mapping as the host writes it: the drive stores TPDO2's COB-ID with bit 31
+/// set, answers each SYNC with TPDO1 alone, and the host follows the motion from it.
+#[test]
+fn compact_mapping_sends_one_tpdo_per_sync() {
+    let mut r = Rig::new(config());
+    r.start_up_mapped(HostLossReaction::FaultSignal, CstPdoMapping::Compact);
+    // 0x1801:1 as the drive keeps it: 0x80000285 (disabled, predefined id 0x280 + 5).
+    assert_eq!(
+        r.sdo(SdoRequest::upload(0x1801, 1)),
+        Ok(Some(SdoData::from_u32(0x8000_0285)))
+    );
+    // TPDO1 mapping 0x1A00: 3 entries, 0x60410010, 0x60770010, 0x60640020.
+    for (sub, v) in [(0, 3), (1, 0x6041_0010), (2, 0x6077_0010), (3, 0x6064_0020)] {
+        let got = r.sdo(SdoRequest::upload(0x1A00, sub)).unwrap().unwrap();
+        assert_eq!(got.to_u32_lossless(), v, "0x1A00:{sub}");
+    }
+    assert!(r.enable() <= 6);
+    let torque_nm = 0.1;
+    let applied_nm = r.nm(r.per_mille(torque_nm));
+    let alpha = applied_nm / bare_joint().effective_inertia_kg_m2();
+    let count_rad = 1.0 / config().increments_per_rad;
+    r.cycle(torque_nm);
+    for j in 1..=50u32 {
+        // What the drive sends for this SYNC: TPDO1 (0x185, 8 bytes) and nothing on 0x285.
+        r.now_us += CYCLE_US;
+        r.send(encode_sync());
+        let pdos: Vec<(u32, u8)> = r
+            .to_host
+            .iter()
+            .filter(|f| (0x180..0x580).contains(&f.id()))
+            .map(|f| (f.id(), f.len()))
+            .collect();
+        assert_eq!(pdos, vec![(0x185, 8)], "SYNC {j}");
+        let before = r.host.feedback().position_updates;
+        r.deliver();
+        assert_eq!(r.host.feedback().position_updates, before.wrapping_add(1));
+        for f in r.host.command_frames(torque_nm).unwrap().as_slice() {
+            r.send(*f);
+        }
+        let t = f64::from(j - 1) * 1e-3;
+        let fb = r.host.feedback();
+        assert!(
+            (fb.position_rad - 0.5 * alpha * t * t).abs() <= 2.0 * count_rad,
+            "j={j}: {}",
+            fb.position_rad
+        );
+        // No velocity on the bus: the host's estimator differentiates the position.
+        assert_eq!(fb.velocity_rad_s, 0.0);
+    }
+    assert_eq!(r.host.feedback().status, AxisStatus::Enabled);
 }
 
 #[test]
