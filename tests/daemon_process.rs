@@ -5,6 +5,7 @@
 use rtobd::testing::{ChildProcess, LoggerProcess};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// The daemon as a process, with this test's socket and services.
@@ -88,30 +89,101 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     let mut d = Daemon::start_with("main", &[("RTOBD_DEBUG_COMMANDS", "1".into())]);
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
 
-    // Loop rate: cycles over ~2 s of wall time, averaged.
-    std::thread::sleep(Duration::from_millis(300));
-    let (c0, t0) = (
-        d.field("stats", "cycles:").parse::<f64>().unwrap(),
-        Instant::now(),
+    // Shared memory: every cycle's sample reaches a reader that waits on the daemon's
+    // wake-ups (a reader the wake-ups miss drains only once per 100 ms wait and loses
+    // most samples), values finite, and no loss counted anywhere. The reader has a thread
+    // of its own, so it keeps draining while this test waits on rtobctl; it reads until
+    // told the last cycle this test needs, then until it has that one.
+    let service = format!("{}/estimate", services("main"));
+    let last_needed = std::sync::Arc::new(AtomicU64::new(u64::MAX));
+    let (subscribed, subscribed_rx) = std::sync::mpsc::channel();
+    let reader = {
+        let last_needed = last_needed.clone();
+        std::thread::spawn(move || {
+            let mut sub = rtobd::ipc::EstimateSubscriber::new(&service)
+                .expect("subscribe to the daemon's estimates");
+            subscribed.send(()).unwrap();
+            let mut give_up = None::<Instant>;
+            let delivery = read_estimates_until(&mut sub, |d| {
+                let last = last_needed.load(Ordering::Relaxed);
+                last != u64::MAX
+                    && (d.last_cycle.is_some_and(|c| c >= last)
+                        || *give_up.get_or_insert_with(|| Instant::now() + Duration::from_secs(10))
+                            < Instant::now())
+            });
+            (delivery, sub.stats().notifications)
+        })
+    };
+    subscribed_rx
+        .recv_timeout(Duration::from_secs(60))
+        .expect("the reader thread subscribed");
+
+    // Loop rate, stall-proof. The daemon skips the periods a stall of the host misses
+    // (it never runs a burst to catch up), so its cycle count over wall time drops with
+    // the host's stalls, and the 10 Hz stats snapshot lags this test's clock by a
+    // variable amount. Both go away when the daemon's own numbers are compared with each
+    // other: in one snapshot, cycle c and the periods skipped up to it, so c + skipped is
+    // the number of periods its deadline has advanced (c + skipped periods after its
+    // start, cycle c woke, late by less than one period); and the estimate sample of
+    // cycle c carries the CLOCK_MONOTONIC time it was made. Periods over time between
+    // two snapshots a second or more of the daemon's time apart is the loop rate: 1000
+    // Hz whatever the host's stalls, and far off if the loop sleeps the wrong period or
+    // not at all. A cycle preempted between its wake-up and its stamp reads late, so each
+    // end takes the snapshot least late among several.
+    let mut snapshots: Vec<(u64, u64)> = Vec::new(); // (cycle, periods)
+    let mut stats = String::new();
+    poll_until(
+        Duration::from_secs(60),
+        "stats snapshots spanning 2000 periods",
+        || {
+            let (ok, text) = d.ctl("stats");
+            assert!(ok, "{text}");
+            if let Some((cycle, periods)) = cycle_and_periods(&text) {
+                if snapshots.last().is_none_or(|&(c, _)| c != cycle) {
+                    snapshots.push((cycle, periods));
+                }
+                stats = text;
+            }
+            snapshots.last().map_or(0, |l| l.1 - snapshots[0].1)
+        },
+        |&span| span >= 2000,
     );
-    std::thread::sleep(Duration::from_secs(2));
-    let (c1, t1) = (
-        d.field("stats", "cycles:").parse::<f64>().unwrap(),
-        Instant::now(),
+    last_needed.store(snapshots.last().unwrap().0, Ordering::Relaxed);
+    let (delivery, notifications) = reader.join().unwrap();
+    // (periods, stamp) of the snapshots the reader has the sample of (the first snapshot
+    // may be older than the reader).
+    let stamped: Vec<(u64, u64)> = snapshots
+        .iter()
+        .filter_map(|&(c, p)| delivery.stamps.get(&c).map(|&t| (p, t)))
+        .collect();
+    assert!(!stamped.is_empty(), "snapshots {snapshots:?}");
+    let (first, last) = (stamped[0].0, stamped[stamped.len() - 1].0);
+    assert!(
+        last - first >= 1000,
+        "snapshots {snapshots:?}, stamped {stamped:?}"
     );
-    let rate = (c1 - c0) / (t1 - t0).as_secs_f64();
-    // The status snapshot is 10 Hz, so each reading may lag by up to 100 cycles.
-    assert!((rate - 1000.0).abs() < 150.0, "loop rate {rate:.0} Hz");
+    let lateness = |&&(p, t): &&(u64, u64)| i128::from(t) - i128::from(p) * 1_000_000;
+    let quarter = (last - first) / 4;
+    let a = stamped
+        .iter()
+        .filter(|s| s.0 <= first + quarter)
+        .min_by_key(lateness)
+        .unwrap();
+    let b = stamped
+        .iter()
+        .filter(|s| s.0 >= last - quarter)
+        .min_by_key(lateness)
+        .unwrap();
+    let rate = (b.0 - a.0) as f64 / ((b.1 - a.1) as f64 * 1e-9);
+    eprintln!("TMPRATE {rate:.3} {a:?} {b:?} n={}", stamped.len());
+    assert!(
+        (rate - 1000.0).abs() < 20.0,
+        "loop rate {rate:.1} Hz (periods over the daemon's time) from {a:?} to {b:?}"
+    );
     let mode = d.field("status", "mode:");
     assert_eq!(mode, "bilateral", "{}", d.drain());
     assert_eq!(d.field("status", "faults:"), "none");
 
-    // Shared memory: every cycle's sample reaches a reader that waits on the daemon's
-    // wake-ups (a reader the wake-ups miss drains only once per 100 ms wait and loses
-    // most samples), values finite, and no loss counted anywhere.
-    let mut sub = rtobd::ipc::EstimateSubscriber::new(&format!("{}/estimate", services("main")))
-        .expect("subscribe to the daemon's estimates");
-    let delivery = read_estimates(&mut sub, Duration::from_secs(2));
     assert!(delivery.finite, "all published estimates finite");
     assert_eq!(
         delivery.axis_counts,
@@ -123,8 +195,8 @@ fn daemon_runs_takes_commands_and_stops_safely() {
         "cycles missing between samples: {delivery:?}"
     );
     assert!(delivery.received >= 1000, "{delivery:?}");
-    assert!(sub.stats().notifications > 0, "woken by the daemon");
-    let stats = d.ctl("stats").1;
+    assert!(notifications > 0, "woken by the daemon");
+    // The counters as of the last snapshot above, while the reader was reading.
     for line in [
         "estimates not queued (publisher thread behind): 0",
         "status samples not queued: 0",
@@ -146,8 +218,13 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     let before = overruns(&d);
     let (ok, text) = d.ctl("debug-stall 300");
     assert!(ok, "{text}");
-    std::thread::sleep(Duration::from_millis(300));
-    assert!(overruns(&d) > before, "the stall counted as an overrun");
+    // The 10 Hz snapshot shows the overrun once the stall is over and one is out.
+    poll_until(
+        Duration::from_secs(10),
+        "the stall counted as an overrun",
+        || overruns(&d),
+        |&n| n > before,
+    );
     assert_eq!(d.field("status", "faults:"), "none", "{}", d.drain());
     assert_eq!(d.field("status", "mode:"), "bilateral");
 
@@ -165,14 +242,21 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     d.wait_for("drives disabled", Duration::from_secs(2));
     let (ok, text) = d.ctl("mode hold");
     assert!(!ok && text.contains("refused: faulted"), "{text}");
-    std::thread::sleep(Duration::from_millis(300));
-    assert_eq!(d.field("status", "faults:"), "emergency stop");
+    poll_until(
+        Duration::from_secs(10),
+        "status shows the e-stop",
+        || d.field("status", "faults:"),
+        |f| f == "emergency stop",
+    );
     let (ok, text) = d.ctl("clear-fault");
     assert!(ok, "{text}");
     d.wait_for("fault cleared", Duration::from_secs(2));
-    std::thread::sleep(Duration::from_millis(300));
-    assert_eq!(d.field("status", "faults:"), "none");
-    assert_eq!(d.field("status", "mode:"), "idle");
+    poll_until(
+        Duration::from_secs(10),
+        "status shows the fault cleared, in idle",
+        || d.ctl("status").1,
+        |t| t.lines().any(|l| l == "faults: none") && t.lines().any(|l| l == "mode: idle"),
+    );
 
     // SIGTERM: safe stop, drives disabled, clean exit.
     // SAFETY: signalling our own child.
@@ -194,25 +278,31 @@ struct Delivery {
     gaps: u64,
     finite: bool,
     axis_counts: std::collections::BTreeSet<u32>,
+    last_cycle: Option<u64>,
+    /// Each received cycle's CLOCK_MONOTONIC stamp (ns).
+    stamps: std::collections::BTreeMap<u64, u64>,
 }
 
-/// Reads estimates as a logger does (block on the wake-up, drain) for `span`. The cycle
-/// counter must rise; every skipped cycle is a gap.
-fn read_estimates(sub: &mut rtobd::ipc::EstimateSubscriber, span: Duration) -> Delivery {
-    let t0 = Instant::now();
+/// Reads estimates as a logger does (block on the wake-up, drain) until `done` holds for
+/// what it read (checked after each drain). The cycle counter must rise; every skipped
+/// cycle is a gap.
+fn read_estimates_until(
+    sub: &mut rtobd::ipc::EstimateSubscriber,
+    mut done: impl FnMut(&Delivery) -> bool,
+) -> Delivery {
     let mut d = Delivery {
         finite: true,
         ..Delivery::default()
     };
-    let mut last_cycle = None::<u64>;
-    while t0.elapsed() < span {
+    while !done(&d) {
         sub.wait(Duration::from_millis(100));
         while let Some(s) = sub.receive() {
-            if let Some(c) = last_cycle {
+            if let Some(c) = d.last_cycle {
                 assert!(s.cycle > c, "cycle counter must rise: {c} then {}", s.cycle);
                 d.gaps += s.cycle - c - 1;
             }
-            last_cycle = Some(s.cycle);
+            d.last_cycle = Some(s.cycle);
+            d.stamps.insert(s.cycle, s.monotonic_ns);
             d.finite &= s.active_axes().iter().all(|a| {
                 a.position_rad.is_finite() && a.rtob_nm.is_finite() && a.dob_nm.is_finite()
             });
@@ -221,6 +311,51 @@ fn read_estimates(sub: &mut rtobd::ipc::EstimateSubscriber, span: Duration) -> D
         }
     }
     d
+}
+
+/// `rtobctl stats`'s cycle and periods (cycle plus the periods skipped up to it), both
+/// from one snapshot; None before the daemon's first snapshot.
+fn cycle_and_periods(stats: &str) -> Option<(u64, u64)> {
+    if stats.contains("no statistics yet") {
+        return None;
+    }
+    let value = |key: &str| {
+        stats
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .unwrap_or_else(|| panic!("no `{key}` in\n{stats}"))
+            .trim()
+    };
+    let cycle: u64 = value("cycles:").parse().unwrap();
+    // "overruns: N (S periods skipped)"
+    let skipped: u64 = value("overruns:")
+        .split_once('(')
+        .and_then(|(_, r)| r.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no skipped periods in\n{stats}"));
+    Some((cycle, cycle + skipped))
+}
+
+/// Polls `probe` every 50 ms until `done` holds for what it returns, for at most
+/// `within` (generous: a loaded host delays the daemon's 10 Hz snapshot and this test
+/// alike); the value. Panics with `what` and the last value when it does not come.
+fn poll_until<T: std::fmt::Debug>(
+    within: Duration,
+    what: &str,
+    mut probe: impl FnMut() -> T,
+    done: impl Fn(&T) -> bool,
+) -> T {
+    let end = Instant::now() + within;
+    loop {
+        let v = probe();
+        if done(&v) {
+            return v;
+        }
+        assert!(
+            Instant::now() < end,
+            "{what}: not within {within:?}; last: {v:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Up to MAX_READERS readers at once, in separate processes, each get every sample; a
@@ -233,21 +368,37 @@ fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
     let rtob_log = std::path::Path::new(env!("CARGO_BIN_EXE_rtob-log"));
     let prefix = services("readers");
     let others = rtobd::ipc::MAX_READERS - 2;
-    let logs: Vec<_> = (0..others)
-        .map(|_| LoggerProcess::spawn(rtob_log, &prefix, 6.0))
+    // The others stop after a fixed number of samples (60 s is only a timeout), so each
+    // must have exactly that many, whenever it started: 6 s at 1 kHz from subscribing,
+    // which is well past the stall below.
+    const SAMPLES: u64 = 6000;
+    let mut logs: Vec<_> = (0..others)
+        .map(|_| LoggerProcess::spawn_samples(rtob_log, &prefix, SAMPLES, 60.0))
         .collect();
-    let stalled = LoggerProcess::spawn(rtob_log, &prefix, 6.0);
+    // The stopped one runs until this test stops it, once it has seen its gap.
+    let mut stalled = LoggerProcess::spawn(rtob_log, &prefix, 60.0);
+    // Every reader is subscribed (each gets every sample from here on) before this test's
+    // own reader starts, which then reads without pause.
+    for l in logs.iter_mut().chain([&mut stalled]) {
+        l.wait_ready();
+    }
     let mut sub = rtobd::ipc::EstimateSubscriber::new(&format!("{}/estimate", services("readers")))
         .expect("this test's reader");
-    // Let every reader connect (reading meanwhile), then stop one for 1.5 s: three times
-    // what its 512-sample buffer holds at 1 kHz.
-    read_estimates(&mut sub, Duration::from_millis(1500));
+    read_estimates_until(&mut sub, |r| r.received >= 100);
+    // Stop one for 2000 cycles (as this reader counts them): about four times what its
+    // 512-sample buffer holds.
     // SAFETY: signalling our own child.
     unsafe { libc::kill(stalled.pid(), libc::SIGSTOP) };
-    let during = read_estimates(&mut sub, Duration::from_millis(1500));
+    let during = read_estimates_until(&mut sub, |r| r.received >= 2000);
     // SAFETY: as above.
     unsafe { libc::kill(stalled.pid(), libc::SIGCONT) };
-    let after = read_estimates(&mut sub, Duration::from_millis(1500));
+    // Read on until the stopped one has received a sample after its gap (its live line,
+    // once a second, shows the drops): it loses nothing more from then on.
+    let give_up = Instant::now() + Duration::from_secs(60);
+    let after = read_estimates_until(&mut sub, |r| {
+        assert!(Instant::now() < give_up, "the stopped reader never resumed");
+        r.received >= 1000 && stalled.reported_drops() > 0
+    });
     // Done reading: a reader left unread would miss samples of its own from here on.
     drop(sub);
     assert_eq!(
@@ -255,21 +406,21 @@ fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
         (0, 0),
         "this reader lost samples while another was stopped: {during:?} {after:?}"
     );
+    stalled.stop();
+    let r = stalled.finish();
+    let (stalled_drops, err) = (r.drops, r.log);
     for (k, log) in logs.into_iter().enumerate() {
         let r = log.finish();
         assert_eq!(r.drops, 0, "reader {k} lost samples:\n{}", r.log);
-        assert!(
-            r.samples >= 4000,
-            "reader {k} got {} samples in 6 s:\n{}",
-            r.samples,
-            r.log
-        );
+        assert_eq!(r.samples, SAMPLES, "reader {k}:\n{}", r.log);
     }
-    let r = stalled.finish();
-    let (stalled_drops, err) = (r.drops, r.log);
-    // Stopped 1.5 s at 1 kHz with a 512-sample buffer: about 1000 samples missed it.
+    // Stopped while at least 2000 - 512 samples were published (this reader may have had
+    // up to 512 queued when the other was stopped), of which its own buffer took 512:
+    // about 1000 lost, and well over 500. It lost only samples published after it was
+    // stopped and before it had caught up, which this reader then received (or still had
+    // queued: 512 at most).
     assert!(
-        (500..=1500).contains(&stalled_drops),
+        (500..=during.received + after.received + 512).contains(&stalled_drops),
         "the stopped reader's drops by cycle counter: {stalled_drops}\n{err}"
     );
     let stats = d.ctl("stats").1;
@@ -664,11 +815,12 @@ fn top_shows_the_running_daemon_in_a_terminal() {
             "`{needle}` not on the screen:\n{first}"
         );
     }
-    std::thread::sleep(Duration::from_millis(1000));
-    let second = screen();
-    assert!(
-        cycle_on(&second) > cycle_on(&first),
-        "the view is live:\n{first}\n---\n{second}"
+    // The view is live: the cycle on the screen moves on.
+    poll_until(
+        Duration::from_secs(10),
+        &format!("the view is live; first screen:\n{first}\n---\nlast screen"),
+        screen,
+        |second| cycle_on(second) > cycle_on(&first),
     );
     tmux(&["send-keys", "-t", "top", "q"]);
     let end = Instant::now() + Duration::from_secs(5);
@@ -725,9 +877,10 @@ fn sighup_and_sigquit_stop_safely() {
 }
 
 /// Clients that misbehave never take the stop button away: 40 idle connections, one
-/// that sends 1 MiB and never reads, one that sends its request a byte every 400 ms
-/// (4 s for the line, past the server's 3 s request deadline).
-/// Meanwhile `status` answers and `estop` latches; the slow request never runs.
+/// that sends 1 MiB and never reads, one that sends its request slowly and never ends
+/// the line within the server's 3 s request deadline. Meanwhile `status` answers and
+/// `estop` latches; the slow request, reported as not run, never runs, not even when
+/// its line is completed after the server gave up on it.
 #[test]
 fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_runs() {
     use std::io::{Read, Write};
@@ -744,35 +897,36 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
         std::thread::sleep(Duration::from_secs(3));
     });
     let socket = d.socket.clone();
+    // The request without its newline, a byte every 200 ms; then it waits for the
+    // server's verdict (the reply, then the close), and only then sends the newline.
+    // The order is this client's own, so it does not depend on when the server thread
+    // gets to run: the line is never complete while the server still reads it.
     let slow = std::thread::spawn(move || {
         let mut s = UnixStream::connect(&socket).unwrap();
-        for b in b"mode idle\n" {
+        for b in b"mode idle" {
             if s.write_all(&[*b]).is_err() {
                 break;
             }
-            std::thread::sleep(Duration::from_millis(400));
+            std::thread::sleep(Duration::from_millis(200));
         }
         let mut reply = String::new();
         let _ = s.read_to_string(&mut reply);
-        reply
+        // The server has closed the connection: the newline goes nowhere.
+        let late = s.write_all(b"\n").and_then(|()| s.flush());
+        (reply, late)
     });
-    // The status snapshot is 10 Hz: the first may still be on its way.
-    let end = Instant::now() + Duration::from_secs(5);
-    loop {
-        let (ok, text) = d.ctl("status");
-        assert!(ok, "{text}");
-        if text.contains("mode: bilateral") {
-            break;
-        }
-        assert!(Instant::now() < end, "{text}");
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let reply = slow.join().unwrap();
+    poll_until(
+        Duration::from_secs(10),
+        "status answers, in bilateral",
+        || d.ctl("status"),
+        |(ok, text)| *ok && text.contains("mode: bilateral"),
+    );
+    let (reply, late) = slow.join().unwrap();
     assert!(
         reply.contains("request not complete within 3 s; nothing was run"),
         "{reply:?}"
     );
-    std::thread::sleep(Duration::from_millis(300));
+    assert!(late.is_err(), "the connection was closed after the reply");
     assert_eq!(
         d.field("status", "mode:"),
         "bilateral",
@@ -787,21 +941,26 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
         t0.elapsed()
     );
     d.wait_for("FAULT: emergency stop", Duration::from_secs(2));
+    // No mode change ran before the e-stop (the loop logs every one): the slow request
+    // did not run late either.
+    let log = d.drain();
+    let before_estop = &log[..log.find("FAULT: emergency stop").unwrap()];
+    assert!(
+        !before_estop.contains("mode bilateral -> idle"),
+        "the slow request ran:\n{log}"
+    );
     flood.join().unwrap();
     drop(idle);
     // The flood was answered and cut off, not executed; the status (10 Hz) shows the
     // latched stop once its next snapshot is out.
     let (ok, text) = d.ctl("stats");
     assert!(ok, "{text}");
-    let end = Instant::now() + Duration::from_secs(5);
-    while d.field("status", "faults:") != "emergency stop" {
-        assert!(
-            Instant::now() < end,
-            "status never showed the e-stop\n{}",
-            d.drain()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    poll_until(
+        Duration::from_secs(10),
+        "status shows the e-stop",
+        || d.field("status", "faults:"),
+        |f| f == "emergency stop",
+    );
 }
 
 /// A commanded value beyond the configured limits is refused with the limit named.

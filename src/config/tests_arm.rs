@@ -232,3 +232,17 @@ fn axis_ranges_beyond_the_urdf_limits_are_warned() {
         c.warnings[0]
     );
 }
+
+#[test]
+fn more_arms_than_a_sample_carries_are_refused() {
+    let text = std::fs::read_to_string(shipped("master-3dof.toml")).unwrap();
+    let arm = &text[text.find("[[arm]]").unwrap()..];
+    let copies = arm.repeat(crate::config::MAX_ARMS);
+    let e = error("too-many-arms", &[(arm, &format!("{arm}\n{copies}"))]);
+    assert_eq!(e.path, "arm", "{e}");
+    assert!(
+        e.message
+            .contains("9 [[arm]] sections given; allowed: at most 8"),
+        "{e}"
+    );
+}
