@@ -481,7 +481,9 @@ mod daemon_over_vcan {
             let mut cmd = Process::new(rtobd);
             cmd.arg("--config").arg(&path);
             let mut r = Rtobd(ChildProcess::spawn(cmd, socket));
-            r.wait_for("mode idle -> hold", Duration::from_secs(30));
+            // Start-up (bring-up SDOs, enabling) takes 30 s and more in the emulated VM
+            // under load; a long bound costs time only when the test fails anyway.
+            r.wait_for("mode idle -> hold", Duration::from_secs(120));
             (sim, r)
         }
 
