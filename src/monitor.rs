@@ -130,6 +130,15 @@ fn header_lines(v: &LiveView) -> Vec<Line<'static>> {
         ratatui::text::Span::styled(faults, fault_style),
     ])];
     if let Some(s) = &v.status {
+        let control_style = if s.clutch_engaged != 0 || s.handed_off_pairs != 0 {
+            Style::default()
+                .fg(Color::Yellow)
+                .add_modifier(Modifier::BOLD)
+        } else {
+            Style::default()
+        };
+        lines[0].push_span(ratatui::text::Span::raw("  |  "));
+        lines[0].push_span(ratatui::text::Span::styled(s.control_text(), control_style));
         lines.push(Line::from(format!(
             "wake-up us p50 {} p90 {} p99 {} max {}  |  compute us p50 {} p99 {} max {}  |  overruns {}  |  missed frames {}",
             us(s.wakeup_latency_p50_ns),
@@ -399,6 +408,7 @@ mod tests {
             }
         }
         v.status(&StatusSample {
+            clutch_engaged: 1,
             overruns: 3,
             wakeup_latency_p99_ns: 15_400,
             reader_misses: 7,
@@ -409,6 +419,7 @@ mod tests {
         let text = screen(&v, 150, 30);
         for needle in [
             "mode bilateral",
+            "clutch ENGAGED | hand-off none",
             "cycle 200",
             "faults none",
             "overruns 3",

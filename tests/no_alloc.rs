@@ -141,8 +141,11 @@ fn arm_cycles_with_the_tip_wrench_do_not_allocate() {
     use rtobd::sim::SimBusMode;
     use rtobd::testing::shm_telemetry;
 
-    let cfg = Config::load(concat!(env!("CARGO_MANIFEST_DIR"), "/config/slave-7dof.toml"))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let cfg = Config::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/slave-7dof.toml"
+    ))
+    .unwrap_or_else(|e| panic!("{e}"));
     let parts = cycle_parts(&cfg).unwrap();
     assert_eq!(parts.arms.len(), 1);
     let mut bus = sim_bus(&cfg, SimBusMode::Lockstep).unwrap();

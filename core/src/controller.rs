@@ -81,6 +81,9 @@ impl IdentifyCommand {
 
 use crate::wire::MAX_AXES;
 
+// Each pair owns two axes, so `handed_off_mask` has a bit for every pair.
+const _: () = assert!(MAX_AXES / 2 <= u32::BITS as usize);
+
 /// All axes and pairs.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -260,6 +263,15 @@ impl Controller {
     /// Whether pair `pair` holds after a hand-off (the operator let go of its master).
     pub fn handed_off(&self, pair: usize) -> bool {
         self.pair_handed_off.get(pair).copied().unwrap_or(false)
+    }
+
+    /// Bit `k` set: pair `k` holds after a hand-off ([`Self::handed_off`]).
+    pub fn handed_off_mask(&self) -> u32 {
+        self.pair_handed_off
+            .iter()
+            .enumerate()
+            .filter(|(_, held)| **held)
+            .fold(0, |m, (k, _)| m | 1 << k)
     }
 
     /// Hand-off detection of pair `k` on this cycle's master estimate; true while the pair
@@ -788,6 +800,7 @@ mod tests {
         let (held, drift, mut rig) = drift_after_letting_go(true);
         let (held_without, drift_without, _) = drift_after_letting_go(false);
         assert!(held && !held_without);
+        assert_eq!(rig.ctl.handed_off_mask(), 0b1, "pair 0 holds");
         assert!(drift < 0.01, "held pair moved {drift} rad in 2 s");
         assert!(
             drift_without > 10.0 * drift.max(1e-3),
@@ -799,6 +812,7 @@ mod tests {
             rig.step_pushed(true);
         }
         assert!(!rig.ctl.handed_off(0), "the grip resumed bilateral control");
+        assert_eq!(rig.ctl.handed_off_mask(), 0);
         let (m3, s3) = (rig.plants[0].encoder_rad(), rig.plants[1].encoder_rad());
         assert!(m3 - m2 > 0.5, "the master moved {} rad", m3 - m2);
         assert!(

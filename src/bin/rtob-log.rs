@@ -223,9 +223,13 @@ fn status_text(s: &Option<StatusSample>) -> String {
             };
             let lost_by_daemon = s.lost_before_readers();
             format!(
-                "mode {mode} | faults {faults} | overruns {} | bus {:.1} % | readers {} | \
+                "mode {mode} | faults {faults} | {} | overruns {} | bus {:.1} % | readers {} | \
                  lost by the daemon {lost_by_daemon} | reader misses {}",
-                s.overruns, s.bus_load_pct, s.estimate_readers, s.reader_misses
+                s.control_text(),
+                s.overruns,
+                s.bus_load_pct,
+                s.estimate_readers,
+                s.reader_misses
             )
         }
     }

@@ -130,10 +130,10 @@ fn run_on<B: CanBus + Send + 'static>(
     let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(64);
     let (ev_tx, ev_rx) = bounded::<Event>(4096);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let arm_names: Vec<String> = cfg.arms.iter().map(|a| a.name.clone()).collect();
     let shared = Arc::new(SharedStatus::new(
         names.clone(),
-        arm_names,
+        cfg.pairs.iter().map(|p| p.name.clone()).collect(),
+        cfg.arms.iter().map(|a| a.name.clone()).collect(),
         counters.clone(),
     ));
     let estop = Arc::new(EStopLine::default());

@@ -55,19 +55,23 @@ const BUSY_POLL: Duration = Duration::from_millis(2);
 /// The latest status, shared between the main thread (writer) and the server (reader).
 pub struct SharedStatus {
     names: Vec<String>,
+    pair_names: Vec<String>,
     arm_names: Vec<String>,
     latest: Mutex<Option<StatusSnapshot>>,
     telemetry: Arc<TelemetryCounters>,
 }
 
 impl SharedStatus {
+    /// Axis, `[[pair]]` and `[[arm]]` names (index order) for the status text.
     pub fn new(
         names: Vec<String>,
+        pair_names: Vec<String>,
         arm_names: Vec<String>,
         telemetry: Arc<TelemetryCounters>,
     ) -> Self {
         Self {
             names,
+            pair_names,
             arm_names,
             latest: Mutex::new(None),
             telemetry,
@@ -90,6 +94,22 @@ impl SharedStatus {
             describe_faults(s.fault_flags),
             s.cycle
         );
+        if !self.pair_names.is_empty() {
+            let clutch = if s.control.clutch_engaged {
+                "engaged"
+            } else {
+                "released"
+            };
+            t.push_str(&format!("clutch: {clutch}\n"));
+            for (k, name) in self.pair_names.iter().enumerate() {
+                let state = if s.control.handed_off_pairs >> k & 1 != 0 {
+                    "holds after a hand-off (master let go; a grip resumes it)"
+                } else {
+                    "not handed off"
+                };
+                t.push_str(&format!("pair {name}: {state}\n"));
+            }
+        }
         for (i, a) in s.axes.iter().take(s.axis_count).enumerate() {
             t.push_str(&format!(
                 "axis {}: position {:+.4} rad, velocity {:+.3} rad/s, DOB {:+.5} N*m, RTOB {:+.5} N*m, command {:+.5} N*m\n",
@@ -638,5 +658,53 @@ impl Conn {
     /// Best effort, without waiting (the connection is being dropped).
     fn write_now(&mut self, text: &str) {
         let _ = self.stream.write(text.as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::telemetry::StatusSnapshot;
+    use crate::model::arm::TipWrench;
+    use crate::rt::ControlState;
+
+    #[test]
+    fn status_text_names_the_clutch_each_pairs_hand_off_and_each_arms_tip_force() {
+        let shared = SharedStatus::new(
+            vec!["m".into(), "s".into(), "m2".into(), "s2".into()],
+            vec!["left".into(), "right".into()],
+            vec!["slave".into()],
+            Arc::default(),
+        );
+        assert_eq!(shared.status_text(), "ok\nstarting: no status yet\n");
+        let mut s = StatusSnapshot::idle(4, 1);
+        s.control = ControlState {
+            clutch_engaged: true,
+            handed_off_pairs: 0b10,
+        };
+        s.arms[0] = TipWrench {
+            force_base_n: [1.0, -2.5, 0.125],
+            force_valid: true,
+            ..TipWrench::default()
+        };
+        shared.update(s);
+        let text = shared.status_text();
+        for line in [
+            "mode: idle",
+            "clutch: engaged",
+            "pair left: not handed off",
+            "pair right: holds after a hand-off (master let go; a grip resumes it)",
+            "arm slave: tip force [+1.000, -2.500, +0.125] N (base frame)",
+        ] {
+            assert!(
+                text.lines().any(|l| l == line),
+                "no line {line:?} in\n{text}"
+            );
+        }
+        s.arms[0].force_valid = false;
+        shared.update(s);
+        assert!(shared
+            .status_text()
+            .contains("arm slave: tip force not recoverable at this posture (base frame)"));
     }
 }

@@ -8,7 +8,7 @@ use crate::ipc::{
     MAX_ARMS, MAX_AXES, TIP_FORCE_VALID, TIP_TORQUE_VALID,
 };
 use crate::model::arm::TipWrench;
-use crate::rt::{AxisOutput, FaultLatch, LoopStats, Mode, Telemetry};
+use crate::rt::{AxisOutput, ControlState, FaultLatch, LoopStats, Mode, Telemetry};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Arc;
@@ -47,7 +47,9 @@ pub struct TelemetryDrops {
     pub reader_misses: u64,
     /// Estimate readers connected at the latest sample.
     pub estimate_readers: u64,
-    /// Readers whose process died without closing its ports, cleaned up by the daemon.
+    /// iceoryx2 nodes whose process died without closing its ports, cleaned up by the
+    /// daemon: its own killed readers, and any other dead node on the machine (iceoryx2's
+    /// cleanup scans them all).
     pub dead_readers_removed: u64,
 }
 
@@ -145,6 +147,7 @@ pub struct StatusSnapshot {
     pub mode: Mode,
     pub fault_flags: u32,
     pub faulted_axes: u64,
+    pub control: ControlState,
     pub overruns: u64,
     pub skipped_periods: u64,
     pub missed_feedback: u64,
@@ -164,6 +167,32 @@ pub struct StatusSnapshot {
 }
 
 impl StatusSnapshot {
+    /// Before the first cycle: idle, no faults, every counter zero.
+    pub fn idle(axis_count: usize, arm_count: usize) -> Self {
+        Self {
+            cycle: 0,
+            time_ns: 0,
+            mode: Mode::Idle,
+            fault_flags: 0,
+            faulted_axes: 0,
+            control: ControlState::default(),
+            overruns: 0,
+            skipped_periods: 0,
+            missed_feedback: 0,
+            dropped_events: 0,
+            send_failures: 0,
+            receive_failures: 0,
+            saturated_commands: 0,
+            wakeup_ns: [0; 4],
+            compute_ns: [0; 3],
+            axis_count: axis_count.min(MAX_AXES),
+            axes: [AxisOutput::default(); MAX_AXES],
+            arm_count: arm_count.min(MAX_ARMS),
+            arms: [TipWrench::default(); MAX_ARMS],
+            dropped_status: 0,
+        }
+    }
+
     /// One line for `--print`.
     pub fn line(&self, names: &[String]) -> String {
         let mut s = format!(
@@ -225,27 +254,7 @@ impl DaemonTelemetry {
             },
             last_fault_cycle: crate::ipc::NO_FAULT_CYCLE,
             bus_load_pct,
-            snapshot: StatusSnapshot {
-                cycle: 0,
-                time_ns: 0,
-                mode: Mode::Idle,
-                fault_flags: 0,
-                faulted_axes: 0,
-                overruns: 0,
-                skipped_periods: 0,
-                missed_feedback: 0,
-                dropped_events: 0,
-                send_failures: 0,
-                receive_failures: 0,
-                saturated_commands: 0,
-                wakeup_ns: [0; 4],
-                compute_ns: [0; 3],
-                axis_count: axis_count.min(MAX_AXES),
-                axes: [AxisOutput::default(); MAX_AXES],
-                arm_count: arm_count.min(MAX_ARMS),
-                arms: [TipWrench::default(); MAX_ARMS],
-                dropped_status: 0,
-            },
+            snapshot: StatusSnapshot::idle(axis_count, arm_count),
         }
     }
 }
@@ -307,9 +316,16 @@ impl Telemetry for DaemonTelemetry {
     }
 
     /// Real-time safe: percentiles are one pass over fixed histograms; `try_send`.
-    fn on_status(&mut self, mode: Mode, latch: &FaultLatch, stats: &LoopStats) {
+    fn on_status(
+        &mut self,
+        mode: Mode,
+        control: ControlState,
+        latch: &FaultLatch,
+        stats: &LoopStats,
+    ) {
         let s = &mut self.snapshot;
         s.mode = mode;
+        s.control = control;
         s.fault_flags = latch.flags();
         s.faulted_axes = latch.axis_mask();
         s.overruns = stats.overruns;
@@ -333,6 +349,8 @@ impl Telemetry for DaemonTelemetry {
             mode: mode as u32,
             fault_flags: latch.flags(),
             faulted_axis_mask: latch.axis_mask(),
+            clutch_engaged: u32::from(control.clutch_engaged),
+            handed_off_pairs: control.handed_off_pairs,
             cycles: stats.cycles,
             overruns: stats.overruns,
             missed_frames: stats.missed_feedback,

@@ -179,7 +179,7 @@ impl EstimateSample {
 /// Value of [`StatusSample::last_fault_cycle`] when no fault has happened.
 pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 
-/// Daemon health, published at 10 Hz. 144 bytes, align 8.
+/// Daemon health, published at 10 Hz. 152 bytes, align 8.
 ///
 /// Percentiles and maxima cover the window since the previous status sample; counters
 /// are totals since the daemon started.
@@ -210,6 +210,8 @@ pub const NO_FAULT_CYCLE: u64 = u64::MAX;
 /// | 120 | 8 | `notify_failures: u64` (wake-ups that failed; the samples were delivered) |
 /// | 128 | 8 | `reader_misses: u64` (estimate samples a reader's full buffer refused, summed over readers) |
 /// | 136 | 8 | `faulted_axis_mask: u64` (bit `k` = axis `k` reported a fault) |
+/// | 144 | 4 | `clutch_engaged: u32` (1: every pair holds, the masters move freely) |
+/// | 148 | 4 | `handed_off_pairs: u32` (bit `k` = pair `k` holds after its master was let go) |
 ///
 /// The counters from `estimates_not_queued` on are the publisher thread's view as of the
 /// status sample before this one (it publishes this one). Nanosecond durations are `u32`
@@ -267,6 +269,10 @@ pub struct StatusSample {
     pub reader_misses: u64,
     /// Bit `k` set: axis `k` reported a fault.
     pub faulted_axis_mask: u64,
+    /// 1 while the clutch is engaged, else 0.
+    pub clutch_engaged: u32,
+    /// Bit `k` set: `[[pair]]` `k` holds after a hand-off.
+    pub handed_off_pairs: u32,
 }
 
 impl Default for StatusSample {
@@ -296,6 +302,8 @@ impl Default for StatusSample {
             notify_failures: 0,
             reader_misses: 0,
             faulted_axis_mask: 0,
+            clutch_engaged: 0,
+            handed_off_pairs: 0,
         }
     }
 }
@@ -310,6 +318,27 @@ impl StatusSample {
     /// failures).
     pub fn lost_before_readers(&self) -> u64 {
         self.estimates_not_queued + self.statuses_not_queued + self.publish_failures
+    }
+
+    /// The pairs holding after a hand-off, ascending.
+    pub fn handed_off(&self) -> impl Iterator<Item = u32> + '_ {
+        (0..u32::BITS).filter(|k| self.handed_off_pairs >> k & 1 != 0)
+    }
+
+    /// The clutch and hand-off state for an operator: `clutch released | hand-off none`,
+    /// `clutch ENGAGED | hand-off pairs 0 2 hold`.
+    pub fn control_text(&self) -> String {
+        let clutch = if self.clutch_engaged != 0 {
+            "ENGAGED"
+        } else {
+            "released"
+        };
+        let pairs: Vec<String> = self.handed_off().map(|k| k.to_string()).collect();
+        if pairs.is_empty() {
+            format!("clutch {clutch} | hand-off none")
+        } else {
+            format!("clutch {clutch} | hand-off pairs {} hold", pairs.join(" "))
+        }
     }
 }
 
@@ -355,7 +384,7 @@ mod tests {
         assert_eq!(offset_of!(EstimateSample, arms), 4136);
         assert_eq!(size_of::<[ArmEstimate; MAX_ARMS]>(), 832);
 
-        assert_eq!(size_of::<StatusSample>(), 144);
+        assert_eq!(size_of::<StatusSample>(), 152);
         assert_eq!(align_of::<StatusSample>(), 8);
         assert_eq!(offset_of!(StatusSample, layout_version), 0);
         assert_eq!(offset_of!(StatusSample, mode), 4);
@@ -381,6 +410,8 @@ mod tests {
         assert_eq!(offset_of!(StatusSample, notify_failures), 120);
         assert_eq!(offset_of!(StatusSample, reader_misses), 128);
         assert_eq!(offset_of!(StatusSample, faulted_axis_mask), 136);
+        assert_eq!(offset_of!(StatusSample, clutch_engaged), 144);
+        assert_eq!(offset_of!(StatusSample, handed_off_pairs), 148);
     }
 
     #[test]
@@ -414,6 +445,14 @@ mod tests {
         assert_eq!(s.active_arms().len(), 2);
         s.arm_count = 1000;
         assert_eq!(s.active_arms().len(), MAX_ARMS);
+        let mut st = StatusSample::default();
+        assert_eq!(st.control_text(), "clutch released | hand-off none");
+        st.clutch_engaged = 1;
+        st.handed_off_pairs = 0b101;
+        assert_eq!(
+            st.control_text(),
+            "clutch ENGAGED | hand-off pairs 0 2 hold"
+        );
         let st = StatusSample::default();
         assert_eq!(st.layout_version, STATUS_LAYOUT_VERSION);
         assert_eq!(st.last_fault_cycle, NO_FAULT_CYCLE);

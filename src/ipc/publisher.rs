@@ -172,7 +172,8 @@ impl<T: Topic> SamplePublisher<T> {
     /// Not real-time (scans iceoryx2's node registry, removes files): removes the
     /// resources of processes that died without closing their ports, so a killed reader
     /// stops counting as a reader that misses every sample. Returns how many dead nodes
-    /// were removed.
+    /// were removed: iceoryx2 scans every node on the machine, so this counts dead nodes
+    /// of any process and service, not only this topic's readers.
     pub fn remove_dead_readers(&self) -> u64 {
         self.node.try_cleanup_dead_nodes().cleanups
     }

@@ -236,6 +236,11 @@ pub fn status_json_schema() -> String {
         "faulted_axes".into(),
         json!({"type": "array", "items": {"type": "integer"}}),
     );
+    props.insert("clutch_engaged".into(), json!({"type": "boolean"}));
+    props.insert(
+        "handed_off_pairs".into(),
+        json!({"type": "array", "items": {"type": "integer"}}),
+    );
     json!({"title": "rtobd.StatusSample", "type": "object", "properties": props}).to_string()
 }
 
@@ -314,6 +319,8 @@ struct StatusJson {
     fault_flags: u32,
     faults: Vec<&'static str>,
     faulted_axes: Vec<u32>,
+    clutch_engaged: bool,
+    handed_off_pairs: Vec<u32>,
     cycles: u64,
     overruns: u64,
     missed_frames: u64,
@@ -367,6 +374,8 @@ pub fn status_json(out: &mut Vec<u8>, s: &StatusSample) {
         faulted_axes: (0..u64::BITS)
             .filter(|k| s.faulted_axis_mask >> k & 1 != 0)
             .collect(),
+        clutch_engaged: s.clutch_engaged != 0,
+        handed_off_pairs: s.handed_off().collect(),
         cycles: s.cycles,
         overruns: s.overruns,
         missed_frames: s.missed_frames,

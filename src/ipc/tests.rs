@@ -354,7 +354,9 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
     if stats.readers == 1 {
         assert!(stats.reader_misses > 0, "{stats:?}");
     }
-    assert!(publisher.remove_dead_readers() <= 1);
+    // The count is of every dead iceoryx2 node on this machine (any process's, any
+    // service's), so only what it did to this service is checked, below.
+    publisher.remove_dead_readers();
     publisher.publish(&counting_sample(cycle, 2)).unwrap();
     cycle += 1;
     let after = publisher.stats();
@@ -575,11 +577,16 @@ fn json_messages_carry_the_tip_wrench_and_the_faulted_axes() {
     let mut out = Vec::new();
     let status = StatusSample {
         faulted_axis_mask: 1 << 63 | 1 << 40 | 0b10,
+        clutch_engaged: 1,
+        handed_off_pairs: 0b110,
         ..StatusSample::default()
     };
     record::status_json(&mut out, &status);
     let text = String::from_utf8(out).unwrap();
-    assert!(text.contains(r#""faulted_axes":[1,40,63]"#), "{text}");
+    assert!(
+        text.contains(r#""faulted_axes":[1,40,63],"clutch_engaged":true,"handed_off_pairs":[1,2]"#),
+        "{text}"
+    );
     assert!(!text.contains("faulted_axis_mask"), "{text}");
 }
 

@@ -151,6 +151,15 @@ pub struct LoopStats {
     pub compute: Histogram,
 }
 
+/// The operator-facing state of bilateral control, reported with the status.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ControlState {
+    /// The clutch is engaged (every pair holds; the masters move freely).
+    pub clutch_engaged: bool,
+    /// Bit `k` set: pair `k` holds after a hand-off (its master was let go).
+    pub handed_off_pairs: u32,
+}
+
 /// Per-cycle snapshot for telemetry (shared-memory publishing).
 pub trait Telemetry {
     /// Called once per cycle from the real-time thread: must not block or allocate.
@@ -165,7 +174,14 @@ pub trait Telemetry {
         arms: &[TipWrench],
     );
     /// Called every `status_every` cycles (not necessarily cheap, but must not block).
-    fn on_status(&mut self, mode: Mode, latch: &FaultLatch, stats: &LoopStats);
+    /// `control` is the clutch and hand-off state at this cycle.
+    fn on_status(
+        &mut self,
+        mode: Mode,
+        control: ControlState,
+        latch: &FaultLatch,
+        stats: &LoopStats,
+    );
 }
 
 /// A telemetry sink that does nothing.
@@ -173,7 +189,7 @@ pub struct NoTelemetry;
 
 impl Telemetry for NoTelemetry {
     fn on_cycle(&mut self, _: u64, _: u64, _: Mode, _: u32, _: &[AxisOutput], _: &[TipWrench]) {}
-    fn on_status(&mut self, _: Mode, _: &FaultLatch, _: &LoopStats) {}
+    fn on_status(&mut self, _: Mode, _: ControlState, _: &FaultLatch, _: &LoopStats) {}
 }
 
 /// Timing and protocol parameters of the cycle.
@@ -663,8 +679,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             .cycles
             .is_multiple_of(self.config.status_every.max(1))
         {
+            let control = ControlState {
+                clutch_engaged: self.controller.clutch(),
+                handed_off_pairs: self.controller.handed_off_mask(),
+            };
             self.telemetry
-                .on_status(self.controller.mode(), &self.latch, &self.stats);
+                .on_status(self.controller.mode(), control, &self.latch, &self.stats);
         }
     }
 
