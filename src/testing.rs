@@ -86,6 +86,8 @@ pub struct RigBuilder {
     pub boot_timeout_ms: u32,
     /// CiA 402: the PDOs the start-up plan installs and the codecs decode.
     pub pdo_mapping: CstPdoMapping,
+    /// The clutch pedal's frame and bit, if any.
+    pub clutch_pedal: Option<crate::control::PedalInput>,
 }
 
 impl RigBuilder {
@@ -117,6 +119,7 @@ impl RigBuilder {
             boot_timeout_ms: 2000,
             overrun_storm: 50,
             pdo_mapping: CstPdoMapping::Standard,
+            clutch_pedal: None,
         }
     }
 
@@ -265,6 +268,7 @@ impl RigBuilder {
             status_every: 100,
             overrun_storm: self.overrun_storm,
             drive_clock: self.drive_clock,
+            clutch_pedal: self.clutch_pedal,
         };
         let (commands, command_rx) = bounded(16);
         let (event_tx, events) = bounded(100_000);

@@ -16,6 +16,11 @@ fn joint() -> JointParams {
 
 /// Two drives, a bilateral pair; an operator's hand moves the master.
 fn rig() -> Rig {
+    rig_builder().build_sim(NoTelemetry)
+}
+
+/// [`rig`]'s builder.
+fn rig_builder() -> RigBuilder {
     let hand = Hand {
         start_s: 0.0,
         amplitude_rad: 0.2,
@@ -40,7 +45,7 @@ fn rig() -> Rig {
         max_position_jump_rad: 1.0,
         feedback_missing_cycles: 3,
     };
-    b.build_sim(NoTelemetry)
+    b
 }
 
 #[test]
@@ -384,28 +389,94 @@ fn bring_up_waits_for_a_slow_drive_to_boot_and_bounds_the_wait() {
     );
 }
 
-/// The clutch over the bus (`Command::Clutch`, what `rtobctl clutch on|off` sends): while
-/// engaged the slave stays put as the hand moves the master; released, the slave follows
-/// again with the offset the master gained kept, not glided away.
-#[test]
-fn the_clutch_holds_the_slave_while_the_master_moves_and_release_keeps_the_offset() {
-    let mut r = rig();
-    r.cycle.enable_drives();
-    r.run(100);
-    r.send(Command::SetMode(Mode::Bilateral));
-    r.run(1000);
+/// How the operator works the clutch in [`clutch_case`].
+#[derive(Clone, Copy, PartialEq)]
+enum ClutchInput {
+    /// `Command::Clutch`, what `rtobctl clutch on|off` sends.
+    Command,
+    /// The pedal: bit 2 of byte 0 of frame 0x18A (a CiA 401 module's TPDO1), sent every
+    /// 10 cycles (10 ms), 100 ms timeout.
+    Pedal,
+}
+
+const PEDAL: rtobd::control::PedalInput = rtobd::control::PedalInput {
+    can_id: 0x18A,
+    byte: 0,
+    bit: 2,
+    pressed_when_set: true,
+    timeout_ns: 100_000_000,
+};
+
+/// The rig with `input`; the pedal reports `pressed` every 10 cycles while `sending`.
+struct ClutchRig {
+    r: Rig,
+    input: ClutchInput,
+    pressed: bool,
+    sending: bool,
+}
+
+impl ClutchRig {
+    fn new(input: ClutchInput) -> Self {
+        let mut r = if input == ClutchInput::Pedal {
+            let mut b = rig_builder();
+            b.clutch_pedal = Some(PEDAL);
+            b.build_sim(NoTelemetry)
+        } else {
+            rig()
+        };
+        r.cycle.enable_drives();
+        Self {
+            r,
+            input,
+            pressed: false,
+            sending: input == ClutchInput::Pedal,
+        }
+    }
+
+    fn set(&mut self, engaged: bool) {
+        match self.input {
+            ClutchInput::Command => self.r.send(Command::Clutch(engaged)),
+            ClutchInput::Pedal => self.pressed = engaged,
+        }
+    }
+
+    fn run_once(&mut self) {
+        if self.sending && self.r.cycle.stats().cycles.is_multiple_of(10) {
+            let byte = if self.pressed { 0b0000_0100 } else { 0 };
+            let frame = rtobd::drive::CanFrame::new(0x18A, &[byte, 0]).unwrap();
+            self.r.cycle.bus.inject_frame(frame);
+        }
+        self.r.cycle.run_once();
+    }
+
+    fn run(&mut self, cycles: usize) {
+        for _ in 0..cycles {
+            self.run_once();
+        }
+    }
+}
+
+/// While the clutch is engaged the slave stays put as the hand moves the master;
+/// released, the slave follows again with the offset the master gained kept, not glided
+/// away. The same through `rtobctl clutch` and through the pedal.
+fn clutch_case(input: ClutchInput) {
+    let mut c = ClutchRig::new(input);
+    c.run(100);
+    c.r.send(Command::SetMode(Mode::Bilateral));
+    c.run(1000);
+    assert!(!c.r.cycle.clutch());
     let theta = |r: &Rig, i: usize| r.cycle.bus.truth(i).unwrap().plant.theta_rad;
-    r.send(Command::Clutch(true));
+    c.set(true);
     // The slave was following the hand at up to 50 rad/s: hold's damping stops it.
-    r.run(300);
-    assert!(r.cycle.clutch());
-    let (m0, s0) = (theta(&r, 0), theta(&r, 1));
+    c.run(300);
+    assert!(c.r.cycle.clutch());
+    let (m0, s0) = (theta(&c.r, 0), theta(&c.r, 1));
     let mut slave_moved = 0.0_f64;
     let mut master_moved = 0.0_f64;
     for _ in 0..1000 {
-        r.cycle.run_once();
-        slave_moved = slave_moved.max((theta(&r, 1) - s0).abs());
-        master_moved = master_moved.max((theta(&r, 0) - m0).abs());
+        c.run_once();
+        slave_moved = slave_moved.max((theta(&c.r, 1) - s0).abs());
+        master_moved = master_moved.max((theta(&c.r, 0) - m0).abs());
     }
     assert!(
         master_moved > 2.0,
@@ -415,22 +486,61 @@ fn the_clutch_holds_the_slave_while_the_master_moves_and_release_keeps_the_offse
         slave_moved < 0.05,
         "the clutched slave moved {slave_moved} rad"
     );
-    let offset = theta(&r, 0) - theta(&r, 1);
+    let offset = theta(&c.r, 0) - theta(&c.r, 1);
     assert!(
         offset.abs() > 1.0,
         "the master gained an offset: {offset} rad"
     );
-    r.send(Command::Clutch(false));
+    c.set(false);
     let mut worst = 0.0_f64;
     for k in 0..2000 {
-        r.cycle.run_once();
+        c.run_once();
         if k > 200 {
-            worst = worst.max((theta(&r, 0) - theta(&r, 1) - offset).abs());
+            worst = worst.max((theta(&c.r, 0) - theta(&c.r, 1) - offset).abs());
         }
     }
-    assert!(!r.cycle.clutch() && !r.cycle.latch().is_faulted());
+    assert!(!c.r.cycle.clutch() && !c.r.cycle.latch().is_faulted());
     assert!(
         worst < 0.2,
         "after release the slave tracks the master with the offset kept: worst {worst} rad off"
     );
+}
+
+#[test]
+fn the_clutch_holds_the_slave_while_the_master_moves_and_release_keeps_the_offset() {
+    clutch_case(ClutchInput::Command);
+}
+
+#[test]
+fn the_clutch_pedal_works_the_clutch() {
+    clutch_case(ClutchInput::Pedal);
+}
+
+/// A pedal that falls silent engages the clutch (the slave holds), says so once, and
+/// its next report applies again.
+#[test]
+fn a_silent_clutch_pedal_engages_the_clutch_until_it_reports_again() {
+    let mut c = ClutchRig::new(ClutchInput::Pedal);
+    c.run(100);
+    c.r.send(Command::SetMode(Mode::Bilateral));
+    c.run(500);
+    assert!(!c.r.cycle.clutch(), "the pedal reports released");
+    let _ = c.r.events();
+    c.sending = false;
+    // Last frame at most 10 cycles ago; the timeout is 100 ms (100 cycles).
+    c.run(80);
+    assert!(!c.r.cycle.clutch(), "within the timeout");
+    c.run(40);
+    assert!(c.r.cycle.clutch(), "silent: engaged");
+    let silent =
+        c.r.events()
+            .iter()
+            .filter(|e| matches!(e, rtobd::rt::Event::ClutchPedalSilent { .. }))
+            .count();
+    assert_eq!(silent, 1, "reported once");
+    c.run(500);
+    assert!(c.r.cycle.clutch() && !c.r.cycle.latch().is_faulted());
+    c.sending = true;
+    c.run(20);
+    assert!(!c.r.cycle.clutch(), "the pedal is back, released");
 }

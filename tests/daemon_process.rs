@@ -175,7 +175,6 @@ fn daemon_runs_takes_commands_and_stops_safely() {
         .min_by_key(lateness)
         .unwrap();
     let rate = (b.0 - a.0) as f64 / ((b.1 - a.1) as f64 * 1e-9);
-    eprintln!("TMPRATE {rate:.3} {a:?} {b:?} n={}", stamped.len());
     assert!(
         (rate - 1000.0).abs() < 20.0,
         "loop rate {rate:.1} Hz (periods over the daemon's time) from {a:?} to {b:?}"
@@ -887,6 +886,15 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
     use std::os::unix::net::UnixStream;
     let mut d = Daemon::start("attack");
     d.wait_for("mode idle -> bilateral", Duration::from_secs(5));
+    // The status snapshot is 10 Hz: wait for the first to show bilateral before the
+    // attack, so that during it one `status` suffices (each connection while the server
+    // is full drops its oldest idle one, and enough would drop the slow client too).
+    poll_until(
+        Duration::from_secs(10),
+        "status shows bilateral",
+        || d.ctl("status"),
+        |(ok, text)| *ok && text.contains("mode: bilateral"),
+    );
     let idle: Vec<UnixStream> = (0..40)
         .map(|_| UnixStream::connect(&d.socket).unwrap())
         .collect();
@@ -915,12 +923,8 @@ fn estop_gets_through_idle_flooding_and_slow_clients_and_a_slow_request_never_ru
         let late = s.write_all(b"\n").and_then(|()| s.flush());
         (reply, late)
     });
-    poll_until(
-        Duration::from_secs(10),
-        "status answers, in bilateral",
-        || d.ctl("status"),
-        |(ok, text)| *ok && text.contains("mode: bilateral"),
-    );
+    let (ok, text) = d.ctl("status");
+    assert!(ok && text.contains("mode: bilateral"), "{text}");
     let (reply, late) = slow.join().unwrap();
     assert!(
         reply.contains("request not complete within 3 s; nothing was run"),

@@ -130,6 +130,16 @@ impl SimBus {
         self.push(BusEvent::Error(e));
     }
 
+    /// Deliver `frame` to the host as if another node on the bus sent it now (an I/O
+    /// module, e.g. the clutch pedal's).
+    pub fn inject_frame(&mut self, frame: CanFrame) {
+        let timestamp_ns = self.clock_ns();
+        self.push(BusEvent::Frame(RxFrame {
+            frame,
+            timestamp_ns,
+        }));
+    }
+
     fn push(&mut self, e: BusEvent) {
         if self.len == SIM_RX_CAPACITY {
             self.dropped += 1;

@@ -186,7 +186,7 @@ impl AxisSettings {
 
 impl Config {
     /// How to open the SocketCAN interface, with a receive filter of every id the axes'
-    /// drives answer on; None for the simulated bus.
+    /// drives answer on and the clutch pedal's; None for the simulated bus.
     pub fn socketcan_config(&self) -> Option<SocketCanConfig> {
         if self.bus.kind != BusKind::Socketcan {
             return None;
@@ -195,6 +195,7 @@ impl Config {
             .axes
             .iter()
             .flat_map(super::bus_load::rx_ids)
+            .chain(self.clutch.pedal.map(|p| p.can_id))
             .map(u32::from)
             .collect();
         receive_ids.sort_unstable();

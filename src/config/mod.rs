@@ -17,6 +17,7 @@ mod axis;
 mod bus_load;
 mod calibration;
 mod check;
+mod clutch;
 mod convert;
 mod daemon;
 mod drive_check;
@@ -47,6 +48,7 @@ mod tests_support;
 pub use arm::{ArmJointSettings, ArmSettings, LoadedArm, DEFAULT_ARM_GRAVITY_M_S2};
 pub use axis::{AxisLimits, AxisSettings, MAX_AXES};
 pub use bus_load::cycle_frames;
+pub use clutch::ClutchSettings;
 pub use daemon::{BusSettings, DaemonSettings, ALLOWED_LOOP_RATES_HZ};
 pub use error::ConfigError;
 pub use lookup::{default_search_paths, find_config};
@@ -96,6 +98,8 @@ pub struct Config {
     pub pairs: Vec<PairSettings>,
     /// `[[arm]]`s: URDF arms whose joints are axes (their URDFs are read by [`Config::load`]).
     pub arms: Vec<ArmSettings>,
+    /// `[clutch]`: the clutch pedal, if any.
+    pub clutch: ClutchSettings,
     /// Worst-case load of one cycle's frames at the nominal bitrate.
     pub bus_load: BusLoad,
     /// Legal but doubtful settings, one sentence each (printed at start-up).
@@ -243,6 +247,13 @@ impl Config {
                 "\"bilateral\" needs at least one [[pair]]; add a pair or start in \"idle\" or \"hold\"",
             ));
         }
+        let clutch = clutch::clutch(&raw.clutch, &axes)?;
+        if clutch.pedal.is_some() && pairs.is_empty() {
+            warnings.push(
+                "[clutch] pedal is set but there is no [[pair]]: the clutch only acts on pairs"
+                    .to_owned(),
+            );
+        }
         Ok(Self {
             daemon,
             bus,
@@ -251,6 +262,7 @@ impl Config {
             axes,
             pairs,
             arms,
+            clutch,
             bus_load,
             warnings,
         })

@@ -20,6 +20,25 @@ pub struct RawConfig {
     pub axis: Vec<RawAxis>,
     pub pair: Vec<RawPair>,
     pub arm: Vec<RawArm>,
+    pub clutch: RawClutch,
+}
+
+/// `[clutch]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RawClutch {
+    pub pedal: Option<RawPedal>,
+}
+
+/// `pedal = { ... }` of `[clutch]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RawPedal {
+    pub can_id: Option<i64>,
+    pub byte: Option<i64>,
+    pub bit: Option<i64>,
+    pub pressed_when: Option<i64>,
+    pub timeout_ms: Option<f64>,
 }
 
 /// `[daemon]`.

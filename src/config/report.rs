@@ -132,6 +132,17 @@ pub fn report(c: &Config) -> String {
     for (i, a) in c.arms.iter().enumerate() {
         arm_lines(&mut out, c, i, a);
     }
+    if let Some(p) = c.clutch.pedal {
+        let _ = writeln!(
+            out,
+            "clutch pedal: frame {:#05x}, byte {} bit {} = {} while pressed, silent after {} ms",
+            p.can_id,
+            p.byte,
+            p.bit,
+            u8::from(p.pressed_when_set),
+            num(p.timeout_ns as f64 / 1e6)
+        );
+    }
     let _ = writeln!(out, "warnings: {}", c.warnings.len());
     for w in &c.warnings {
         let _ = writeln!(out, "  - {w}");

@@ -1,5 +1,5 @@
-//! Validation rules of `[daemon]`, `[bus]`, `[safety]`, `[ipc]`, `[[pair]]` and the bus
-//! load: each asserts the exact key path and a key fragment of the message.
+//! Validation rules of `[daemon]`, `[bus]`, `[safety]`, `[ipc]`, `[[pair]]`, `[clutch]`
+//! and the bus load: each asserts the exact key path and a key fragment of the message.
 
 use super::tests_support::{assert_error, config_of, error_of, BASE};
 use super::{BusKind, Config, GainsSource, StartMode, StopMode};
@@ -510,4 +510,76 @@ fn unknown_keys_are_refused_everywhere() {
         "pair[0].gains.preset",
         &["unknown variant `paper-table2`"],
     );
+}
+
+#[test]
+fn clutch_pedal_is_validated_naming_the_key() {
+    use super::tests_support::base_with;
+    let with_pedal = |pedal: &str| {
+        Config::from_toml_str(&(base_with(&[]) + &format!("\n[clutch]\npedal = {pedal}\n")))
+    };
+    let c =
+        with_pedal("{ can-id = 0x18A, byte = 1, bit = 7, pressed-when = 0, timeout-ms = 50.0 }")
+            .unwrap();
+    assert_eq!(
+        c.clutch.pedal,
+        Some(crate::control::PedalInput {
+            can_id: 0x18A,
+            byte: 1,
+            bit: 7,
+            pressed_when_set: false,
+            timeout_ns: 50_000_000,
+        })
+    );
+    for (pedal, key, needle) in [
+        (
+            "{ byte = 0, bit = 0, timeout-ms = 50.0 }",
+            "clutch.pedal.can-id",
+            "11-bit id",
+        ),
+        (
+            "{ can-id = 0x800, byte = 0, bit = 0, timeout-ms = 50.0 }",
+            "clutch.pedal.can-id",
+            "0 <= can-id <= 2047",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 8, bit = 0, timeout-ms = 50.0 }",
+            "clutch.pedal.byte",
+            "0 <= byte <= 7",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 0, bit = 8, timeout-ms = 50.0 }",
+            "clutch.pedal.bit",
+            "0 <= bit <= 7",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 0, bit = 0, pressed-when = 2, timeout-ms = 50.0 }",
+            "clutch.pedal.pressed-when",
+            "normally open",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 0, bit = 0 }",
+            "clutch.pedal.timeout-ms",
+            "longest gap",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 0, bit = 0, timeout-ms = 0.0 }",
+            "clutch.pedal.timeout-ms",
+            "0 ms is outside",
+        ),
+        (
+            "{ can-id = 0x18A, byte = 0, bit = 0, timeout-ms = 20000.0 }",
+            "clutch.pedal.timeout-ms",
+            "20000 ms is outside",
+        ),
+        // TPDO1 of node 1, the master's drive.
+        (
+            "{ can-id = 0x181, byte = 0, bit = 0, timeout-ms = 50.0 }",
+            "clutch.pedal.can-id",
+            "axis[0] (\"master\") answers on",
+        ),
+    ] {
+        let e = with_pedal(pedal).unwrap_err();
+        assert_error(&e, key, &[needle]);
+    }
 }

@@ -140,6 +140,8 @@ fn hardware_example_loads_cleanly() {
         let drive = AnyDrive::from_config(&a.drive_config()).unwrap();
         ids.extend_from_slice(drive.rx_ids().as_slice());
     }
+    // The clutch pedal's frame passes the receive filter too.
+    ids.push(0x18A);
     ids.sort_unstable();
     let sc = c.socketcan_config().unwrap();
     assert_eq!(

@@ -338,6 +338,15 @@ fn drain_events(
                 info!(cycle, "fault cleared, drives re-enabling in idle")
             }
             Event::DrivesDisabled { cycle } => warn!(cycle, "drives disabled"),
+            Event::ClutchPedal { pressed, cycle } => {
+                let clutch = if pressed { "engaged" } else { "released" };
+                info!(cycle, "clutch pedal: clutch {clutch}")
+            }
+            Event::ClutchPedalSilent { cycle } => warn!(
+                cycle,
+                "clutch pedal silent for its timeout: clutch engaged (every pair holds) \
+                 until it reports again; check the pedal module and its wiring"
+            ),
             Event::Overrun {
                 late_ns,
                 skipped,

@@ -157,6 +157,7 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             status_every,
             overrun_storm: cfg.safety.overrun_storm_cycles,
             drive_clock: cfg.bus.drive_clock,
+            clutch_pedal: cfg.clutch.pedal,
         },
         drives,
         cia402_startup,

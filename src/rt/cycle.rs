@@ -11,6 +11,7 @@ use super::estop::EStopLine;
 use super::histogram::Histogram;
 use super::safety::{fault, AxisLimits, AxisObservation, AxisSupervisor, FaultLatch};
 use crate::bus::{BusEvent, CanBus};
+use crate::control::{PedalChange, PedalInput, PedalTracker};
 use crate::drive::cia402::heartbeat::{HeartbeatConsumer, HeartbeatStatus};
 use crate::drive::cia402::nmt::encode_sync;
 use crate::drive::cia402::NodeId;
@@ -118,6 +119,16 @@ pub enum Event {
         skipped: u64,
         cycle: u64,
     },
+    /// The clutch pedal's report engaged (`true`) or released the clutch.
+    ClutchPedal {
+        pressed: bool,
+        cycle: u64,
+    },
+    /// No frame from the clutch pedal for its timeout: the clutch is engaged until it
+    /// reports again.
+    ClutchPedalSilent {
+        cycle: u64,
+    },
     /// A controller error frame (not bus-off).
     BusError {
         classes: u32,
@@ -209,6 +220,8 @@ pub struct CycleConfig {
     pub overrun_storm: u32,
     /// How the time between two samples is counted.
     pub drive_clock: DriveClock,
+    /// The clutch pedal's frame and bit (`[clutch] pedal`), if any.
+    pub clutch_pedal: Option<PedalInput>,
 }
 
 /// Per-axis bus-side state.
@@ -291,6 +304,7 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     /// Each arm's tip wrench, computed after the commands are sent (off the
     /// feedback-to-command path).
     tips: Vec<TipWrench>,
+    pedal: Option<PedalTracker>,
     theta: Vec<Option<f64>>,
     frames: Vec<CanFrame>,
     stats: LoopStats,
@@ -367,6 +381,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             latch: FaultLatch::default(),
             outputs: vec![AxisOutput::default(); n],
             tips: vec![TipWrench::default(); arm_count],
+            pedal: config.clutch_pedal.map(|p| PedalTracker::new(p, now)),
             theta: vec![None; n],
             frames: Vec::with_capacity(4 * n + 4),
             stats: LoopStats {
@@ -669,6 +684,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             self.handle_command(c);
         }
         self.exchange(deadline.max(woke));
+        self.apply_pedal(woke);
         self.compute_and_send(woke);
         self.stats
             .compute
@@ -778,12 +794,37 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
     }
 
+    /// The clutch pedal's latest report (or its silence) sets the clutch; an operator's
+    /// `rtobctl clutch` between two reports stands until the pedal changes.
+    fn apply_pedal(&mut self, now_ns: u64) {
+        let Some(change) = self.pedal.as_mut().and_then(|p| p.poll(now_ns)) else {
+            return;
+        };
+        let cycle = self.stats.cycles;
+        match change {
+            PedalChange::Pressed(pressed) => {
+                self.controller.set_clutch(pressed);
+                self.emit(Event::ClutchPedal { pressed, cycle });
+            }
+            PedalChange::Silent => {
+                self.controller.set_clutch(true);
+                self.emit(Event::ClutchPedalSilent { cycle });
+            }
+        }
+    }
+
     /// One received event; a position in it is the sample of the SYNC at `sync_ns`
     /// (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC).
     fn consume_event(&mut self, ev: BusEvent, sync_ns: u64) {
         let clock = self.config.drive_clock;
         match ev {
             BusEvent::Frame(rx) => {
+                let now_ns = self.bus.now_ns();
+                if let Some(p) = &mut self.pedal {
+                    if p.observe(&rx.frame, now_ns) {
+                        return;
+                    }
+                }
                 for a in &mut self.axes {
                     if let Some(hb) = &mut a.heartbeat {
                         let stamp_ns = match clock {
