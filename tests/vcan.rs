@@ -238,6 +238,20 @@ fn vcan_rig_mapped(nodes: &[u8], mapping: CstPdoMapping) -> Rig<SocketCanBus, No
     b.build(bus(), NoTelemetry)
 }
 
+/// The safe shutdown of nodes 1 and 2, each then read back over SDO: Switch On Disabled.
+fn shut_down_to_switch_on_disabled(mut c: rtobd::rt::Cycle<SocketCanBus, NoTelemetry>) {
+    c.safe_shutdown(1000);
+    let mut b = c.bus;
+    for node in [1, 2] {
+        let sw = statusword(&mut b, node);
+        assert_eq!(
+            PowerState::from_statusword(sw).ok(),
+            Some(PowerState::SwitchOnDisabled),
+            "node {node} statusword {sw:#06x}"
+        );
+    }
+}
+
 #[test]
 fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
     let _sim = Sim::start(SIM_CLOCK, &vcan_robot());
@@ -279,16 +293,7 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
         .outputs()
         .iter()
         .all(|o| o.estimate.dob_nm.is_finite() && o.torque_nm.is_finite()));
-    c.safe_shutdown(1000);
-    let mut b = c.bus;
-    for node in [1, 2] {
-        let sw = statusword(&mut b, node);
-        assert_eq!(
-            PowerState::from_statusword(sw).ok(),
-            Some(PowerState::SwitchOnDisabled),
-            "node {node} statusword {sw:#06x}"
-        );
-    }
+    shut_down_to_switch_on_disabled(c);
 }
 
 /// The compact mapping over vcan: the start-up plan disables TPDO2 (0x1801:1 bit 31) and
@@ -381,16 +386,7 @@ fn cia402_compact_pdo_mapping_start_up_enable_exchange_over_vcan() {
         .all(|o| o.estimate.omega_rad_s.is_finite()
             && o.estimate.dob_nm.is_finite()
             && o.torque_nm.is_finite()));
-    c.safe_shutdown(1000);
-    let mut b = c.bus;
-    for node in [1, 2] {
-        let sw = statusword(&mut b, node);
-        assert_eq!(
-            PowerState::from_statusword(sw).ok(),
-            Some(PowerState::SwitchOnDisabled),
-            "node {node} statusword {sw:#06x}"
-        );
-    }
+    shut_down_to_switch_on_disabled(c);
 }
 
 #[test]
