@@ -94,9 +94,14 @@ pub struct Controller {
     /// Per pair: the offset is removed at the align rate (entering bilateral) or kept
     /// (a clutch release: the master was repositioned on purpose).
     pair_offset_kept: Vec<bool>,
-    /// Per pair: held after a hand-off, and the quiet cycles counted towards one.
+    /// Per pair: held after a hand-off.
     pair_handed_off: Vec<bool>,
-    pair_quiet_cycles: Vec<u32>,
+    /// Per pair: its hand-off group. The pairs whose masters are joints of one arm form
+    /// one group (an operator lets go of the whole arm, not of one joint); any other pair
+    /// is a group of its own. Groups are numbered by their first pair.
+    pair_group: Vec<usize>,
+    /// Per group (indexed by its first pair): quiet cycles counted towards a hand-off.
+    group_quiet_cycles: Vec<u32>,
     /// The clutch (a console's clutch pedal): while engaged in bilateral mode every pair
     /// holds (slave: stop anywhere; master: free under gravity compensation and damping).
     clutch: bool,
@@ -141,7 +146,8 @@ impl Controller {
             pair_offset_rad: vec![0.0; pairs.len()],
             pair_offset_kept: vec![false; pairs.len()],
             pair_handed_off: vec![false; pairs.len()],
-            pair_quiet_cycles: vec![0; pairs.len()],
+            pair_group: (0..pairs.len()).collect(),
+            group_quiet_cycles: vec![0; pairs.len()],
             clutch: false,
             stop,
             mode: Mode::Idle,
@@ -171,12 +177,38 @@ impl Controller {
         }
         self.arms = arms.to_vec();
         self.arm_runtime = vec![ArmRuntime::default(); arms.len()];
+        // One hand-off group per master arm; a pair whose master is in no arm is its own.
+        let labels: Vec<usize> = self
+            .pairs
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                arms.iter()
+                    .position(|a| a.drives_axis(p.master).is_some())
+                    .map_or(self.pairs.len() + k, |arm| arm)
+            })
+            .collect();
+        self = self.with_hand_off_groups(&labels);
         for i in 0..self.axes.len() {
             let model = self.axes[i].spec().rtob_model;
             let arm_model = self.arm_rtob_model(i, model);
             if arm_model != model {
                 self.axes[i].set_rtob_model(arm_model);
             }
+        }
+        self
+    }
+
+    /// The same controller with pairs grouped for hand-off: pairs with equal
+    /// `label_of_pair` entries hold together (every master quiet) and resume together
+    /// (any master gripped). [`with_arms`](Self::with_arms) groups the pairs of each
+    /// master arm. One label per pair.
+    pub fn with_hand_off_groups(mut self, label_of_pair: &[usize]) -> Self {
+        assert_eq!(label_of_pair.len(), self.pairs.len(), "one label per pair");
+        for k in 0..self.pairs.len() {
+            self.pair_group[k] = (0..=k)
+                .find(|&j| label_of_pair[j] == label_of_pair[k])
+                .unwrap_or(k);
         }
         self
     }
@@ -226,7 +258,7 @@ impl Controller {
         if mode == Mode::Bilateral {
             self.capture_pair_offsets(false);
             self.pair_handed_off.fill(false);
-            self.pair_quiet_cycles.fill(0);
+            self.group_quiet_cycles.fill(0);
         }
         if mode == Mode::FaultStop {
             self.stop_elapsed = 0;
@@ -255,7 +287,7 @@ impl Controller {
             if !engaged {
                 self.capture_pair_offsets(true);
                 self.pair_handed_off.fill(false);
-                self.pair_quiet_cycles.fill(0);
+                self.group_quiet_cycles.fill(0);
             }
         }
     }
@@ -274,45 +306,64 @@ impl Controller {
             .fold(0, |m, (k, _)| m | 1 << k)
     }
 
-    /// Hand-off detection of pair `k` on this cycle's master estimate; true while the pair
-    /// holds. Blends both sides on every change.
-    fn hand_off_holds(&mut self, k: usize, master: &crate::observer::JointEstimate) -> bool {
-        let p = self.pairs[k];
-        let Some(h) = p.hand_off else {
-            return false;
-        };
-        let torque = master.rtob_nm.abs();
-        let changed = if self.pair_handed_off[k] {
-            if torque > h.grip_torque_nm {
-                self.pair_handed_off[k] = false;
-                self.pair_offset_rad[k] = p.gains.position_scale
-                    * self.axes[p.master].last_theta_rad()
-                    - self.axes[p.slave].last_theta_rad();
-                self.pair_offset_kept[k] = true;
-                true
-            } else {
-                false
+    /// Hand-off detection on this cycle's master estimates, per group (a master arm's
+    /// pairs together): every master of the group quiet (RTOB below its pair's
+    /// `release_torque_nm`) for the longest `release_cycles` of the group and the whole
+    /// group holds; any master gripped (above its `grip_torque_nm`) and the whole group
+    /// resumes, offsets kept. A group with a pair without hand-off never holds. Blends
+    /// both sides of every pair that changes.
+    fn update_hand_offs(&mut self, out: &[AxisOutput]) {
+        for g in 0..self.pairs.len() {
+            if self.pair_group[g] != g {
+                continue;
             }
-        } else {
-            let quiet = torque < h.release_torque_nm;
-            self.pair_quiet_cycles[k] = if quiet {
-                self.pair_quiet_cycles[k].saturating_add(1)
+            let mut all_quiet = true;
+            let mut any_grip = false;
+            let mut release_cycles = 0;
+            let mut detects = true;
+            for k in (g..self.pairs.len()).filter(|&k| self.pair_group[k] == g) {
+                let p = &self.pairs[k];
+                let Some(h) = p.hand_off else {
+                    detects = false;
+                    break;
+                };
+                let torque = out[p.master].estimate.rtob_nm.abs();
+                all_quiet &= torque < h.release_torque_nm;
+                any_grip |= torque > h.grip_torque_nm;
+                release_cycles = release_cycles.max(h.release_cycles);
+            }
+            if !detects {
+                continue;
+            }
+            let held = self.pair_handed_off[g];
+            let change = if held {
+                any_grip
             } else {
-                0
+                self.group_quiet_cycles[g] = if all_quiet {
+                    self.group_quiet_cycles[g].saturating_add(1)
+                } else {
+                    0
+                };
+                self.group_quiet_cycles[g] >= release_cycles
             };
-            if self.pair_quiet_cycles[k] >= h.release_cycles {
-                self.pair_handed_off[k] = true;
-                self.pair_quiet_cycles[k] = 0;
-                true
-            } else {
-                false
+            if !change {
+                continue;
             }
-        };
-        if changed {
-            self.axes[p.master].begin_blend(self.blend_cycles);
-            self.axes[p.slave].begin_blend(self.blend_cycles);
+            self.group_quiet_cycles[g] = 0;
+            for k in (g..self.pairs.len()).filter(|&k| self.pair_group[k] == g) {
+                let p = self.pairs[k];
+                self.pair_handed_off[k] = !held;
+                if held {
+                    // A grip: resume from where both are, the offset kept.
+                    self.pair_offset_rad[k] = p.gains.position_scale
+                        * self.axes[p.master].last_theta_rad()
+                        - self.axes[p.slave].last_theta_rad();
+                    self.pair_offset_kept[k] = true;
+                }
+                self.axes[p.master].begin_blend(self.blend_cycles);
+                self.axes[p.slave].begin_blend(self.blend_cycles);
+            }
         }
-        self.pair_handed_off[k]
     }
 
     /// Whether the clutch is engaged.
@@ -457,8 +508,9 @@ impl Controller {
         let mut accel = [None::<f64>; MAX_AXES];
         if self.mode == Mode::Bilateral && !self.clutch {
             let step = self.period_s;
+            self.update_hand_offs(out);
             for k in 0..self.pairs.len() {
-                if self.hand_off_holds(k, &out[self.pairs[k].master].estimate) {
+                if self.pair_handed_off[k] {
                     continue;
                 }
                 let p = &self.pairs[k];
@@ -583,7 +635,7 @@ mod tests {
         assert!(mean.abs() < 2e-3, "RTOB mean {mean} N*m");
     }
 
-    /// Plants for two axes driven by the controller's current commands.
+    /// Plants for the axes, driven by the controller's current commands.
     struct Rig {
         plants: Vec<Plant>,
         ctl: Controller,
@@ -591,7 +643,8 @@ mod tests {
     }
 
     impl Rig {
-        fn new(start_rad: [f64; 2], pairs: &[PairSpec]) -> Self {
+        /// One axis per start angle.
+        fn new(start_rad: &[f64], pairs: &[PairSpec]) -> Self {
             let j = joint();
             let spec = exact_axis_spec(&j, observer());
             let plants = start_rad
@@ -608,8 +661,8 @@ mod tests {
             };
             Self {
                 plants,
-                ctl: Controller::new(&[spec, spec], pairs, stop, 50),
-                out: vec![AxisOutput::default(); 2],
+                ctl: Controller::new(&vec![spec; start_rad.len()], pairs, stop, 50),
+                out: vec![AxisOutput::default(); start_rad.len()],
             }
         }
 
@@ -620,6 +673,11 @@ mod tests {
         /// One cycle with, if `pushed`, a hand pushing the master (axis 0) forward with
         /// 15 mN*m (above stiction).
         fn step_pushed(&mut self, pushed: bool) {
+            self.step_pushing(if pushed { &[0] } else { &[] });
+        }
+
+        /// One cycle with a hand pushing each axis of `pushed` forward with 15 mN*m.
+        fn step_pushing(&mut self, pushed: &[usize]) {
             let theta: Vec<Option<f64>> =
                 self.plants.iter().map(|p| Some(p.encoder_rad())).collect();
             self.ctl.step(&theta, &mut self.out);
@@ -633,7 +691,7 @@ mod tests {
                 ..Environment::default()
             };
             for (i, (p, o)) in self.plants.iter_mut().zip(&self.out).enumerate() {
-                let env = if i == 0 && pushed {
+                let env = if pushed.contains(&i) {
                     push
                 } else {
                     Environment::default()
@@ -658,7 +716,7 @@ mod tests {
         // Idle (0 N*m) -> hold at a horizontal link (gravity about 26 mN*m in nominal units):
         // the command rises over the 50-cycle blend, never by more than 1/50 of the step
         // (plus what the motion itself changes).
-        let mut rig = Rig::new([0.0, 0.0], &[]);
+        let mut rig = Rig::new(&[0.0, 0.0], &[]);
         rig.step();
         rig.ctl.set_mode(Mode::Hold);
         let mut prev = rig.out[0].torque_nm;
@@ -688,7 +746,7 @@ mod tests {
     fn bilateral_entry_aligns_gradually() {
         // Master at 0, slave 4 rad (motor) away: with a 20 rad/s alignment rate the slave
         // needs 0.2 s; no current spike, and after 1 s the pair tracks within 0.05 rad.
-        let mut rig = Rig::new([0.0, 4.0], &[pair()]);
+        let mut rig = Rig::new(&[0.0, 4.0], &[pair()]);
         rig.step();
         rig.ctl.set_mode(Mode::Bilateral);
         let mut peak = 0.0f64;
@@ -709,7 +767,7 @@ mod tests {
     /// follows the master's further motion.
     #[test]
     fn the_clutch_holds_the_slave_and_release_keeps_the_offset() {
-        let mut rig = Rig::new([0.0, 0.0], &[pair()]);
+        let mut rig = Rig::new(&[0.0, 0.0], &[pair()]);
         rig.ctl.set_mode(Mode::Bilateral);
         for _ in 0..500 {
             rig.step_pushed(false);
@@ -766,6 +824,110 @@ mod tests {
         );
     }
 
+    /// Two pairs whose masters are one arm's joints (axes 0 and 2; slaves 1 and 3) hand
+    /// off as one: a hand on one joint keeps both pairs coupled, letting go of both holds
+    /// both, and a grip on either resumes both. Ungrouped, the joint let go holds alone
+    /// while its neighbour stays coupled.
+    #[test]
+    fn an_arms_pairs_hand_off_together() {
+        let hand_off = HandOff {
+            release_torque_nm: 0.004,
+            release_cycles: 300,
+            grip_torque_nm: 0.008,
+        };
+        let spec = |master, slave| PairSpec {
+            master,
+            slave,
+            hand_off: Some(hand_off),
+            ..pair()
+        };
+        let pairs = [spec(0, 1), spec(2, 3)];
+        let start = [0.3, 0.3, -0.2, -0.2];
+        // Ungrouped: the hand stays on joint 2 only, joint 0's pair holds alone.
+        let mut rig = Rig::new(&start, &pairs);
+        rig.ctl.set_mode(Mode::Bilateral);
+        for _ in 0..1500 {
+            rig.step_pushing(&[2]);
+        }
+        assert_eq!(rig.ctl.handed_off_mask(), 0b01, "ungrouped: joint 0 alone");
+
+        let mut rig = Rig::new(&start, &pairs);
+        rig.ctl = rig.ctl.with_hand_off_groups(&[7, 7]);
+        rig.ctl.set_mode(Mode::Bilateral);
+        for _ in 0..1500 {
+            rig.step_pushing(&[2]);
+        }
+        assert_eq!(
+            rig.ctl.handed_off_mask(),
+            0,
+            "a hand on the arm: both coupled"
+        );
+        for _ in 0..1500 {
+            rig.step_pushing(&[]);
+        }
+        assert_eq!(rig.ctl.handed_off_mask(), 0b11, "let go: both hold");
+        for _ in 0..300 {
+            rig.step_pushing(&[0]);
+        }
+        assert_eq!(
+            rig.ctl.handed_off_mask(),
+            0,
+            "a grip on joint 0 resumes both"
+        );
+    }
+
+    /// `with_arms` groups the pairs whose masters are joints of one arm, in pair order.
+    #[test]
+    fn with_arms_groups_the_pairs_of_a_master_arm() {
+        use crate::control::ArmJointAxis;
+        use crate::model::arm::{ArmJoint, ArmModel, RigidBodyInertia};
+        use nalgebra::{Matrix3, Vector3};
+        let link = ArmJoint {
+            placement_rotation: Matrix3::identity(),
+            placement_translation_m: Vector3::new(0.1, 0.0, 0.0),
+            axis: Vector3::z(),
+            body: RigidBodyInertia {
+                mass_kg: 0.1,
+                com_m: Vector3::new(0.05, 0.0, 0.0),
+                inertia_com_kg_m2: Matrix3::identity() * 1e-5,
+            },
+        };
+        let model = ArmModel::new(&[link, link], Vector3::zeros()).unwrap();
+        let joint_on = |axis| ArmJointAxis {
+            axis,
+            ratio: 0.0125,
+            efficiency: 0.9,
+            zero_offset_rad: 0.0,
+            rotor_inertia_kg_m2: 2e-5,
+        };
+        // Masters 4 and 0 are the arm's joints; the pair with master 2 is on its own.
+        let arm = ArmCoupling::new(model, &[joint_on(4), joint_on(0)]).unwrap();
+        let pairs = [
+            PairSpec {
+                master: 2,
+                slave: 3,
+                ..pair()
+            },
+            PairSpec {
+                master: 4,
+                slave: 5,
+                ..pair()
+            },
+            PairSpec {
+                master: 0,
+                slave: 1,
+                ..pair()
+            },
+        ];
+        let spec = exact_axis_spec(&joint(), observer());
+        let stop = StopSpec {
+            damping_nm_s_per_rad: 1e-3,
+            stop_cycles: 100,
+        };
+        let ctl = Controller::new(&[spec; 6], &pairs, stop, 50).with_arms(&[arm]);
+        assert_eq!(ctl.pair_group, [0, 1, 1]);
+    }
+
     /// A master the operator lets go of while it moves: without hand-off detection the
     /// pair coasts on (180 rad/s here); with it the pair ends in hold and stays (both
     /// sides within 0.01 rad over 2 s). A grip
@@ -780,7 +942,7 @@ mod tests {
         let drift_after_letting_go = |detect: bool| {
             let mut spec = pair();
             spec.hand_off = detect.then_some(hand_off);
-            let mut rig = Rig::new([0.3, 0.3], &[spec]);
+            let mut rig = Rig::new(&[0.3, 0.3], &[spec]);
             rig.ctl.set_mode(Mode::Bilateral);
             for _ in 0..300 {
                 rig.step_pushed(true);
@@ -825,7 +987,7 @@ mod tests {
 
     #[test]
     fn fault_stop_damps_then_completes() {
-        let mut rig = Rig::new([0.0, 0.0], &[]);
+        let mut rig = Rig::new(&[0.0, 0.0], &[]);
         rig.ctl.set_mode(Mode::Hold);
         for _ in 0..100 {
             rig.step();
@@ -847,7 +1009,7 @@ mod tests {
 
     #[test]
     fn identify_mode_reaches_the_speed_ramp() {
-        let mut rig = Rig::new([40.0, 40.0], &[]);
+        let mut rig = Rig::new(&[40.0, 40.0], &[]);
         rig.step();
         assert!(
             !rig.ctl.set_identify_velocity(0, Some(50.0)),
