@@ -41,6 +41,8 @@ pub struct LiveView {
     pub received: u64,
     /// Estimate samples per second over the last rate window.
     pub rate_hz: f64,
+    /// The first axis shown (the view scrolls when the terminal is too short for all).
+    pub first_axis: usize,
     window: (Option<Instant>, u64),
 }
 
@@ -54,8 +56,18 @@ impl LiveView {
             tracker: CycleTracker::default(),
             received: 0,
             rate_hz: 0.0,
+            first_axis: 0,
             window: (None, 0),
         }
+    }
+
+    /// Moves the first axis shown by `delta`, within the axes present.
+    pub fn scroll(&mut self, delta: isize) {
+        let axes = self.latest.map_or(0, |e| e.active_axes().len());
+        self.first_axis = self
+            .first_axis
+            .saturating_add_signed(delta)
+            .min(axes.saturating_sub(1));
     }
 
     /// Takes one estimate sample.
@@ -188,10 +200,20 @@ fn bars(h: &VecDeque<f64>) -> (Vec<u64>, f64, f64) {
 pub fn draw(frame: &mut Frame, v: &LiveView) {
     let axes = v.latest.map_or(0, |e| e.active_axes().len());
     let arms = v.latest.map_or(0, |e| e.active_arms().len());
+    let arm_height = if arms == 0 { 0 } else { arms as u16 + 3 };
+    // The axes from `first_axis` that fit: the table's rows and at least one sparkline
+    // (3 rows) below it; a console's 30-60 axes scroll.
+    let first = v.first_axis.min(axes.saturating_sub(1));
+    let room = frame
+        .area()
+        .height
+        .saturating_sub(5 + arm_height + 1 + 3 + 3)
+        .max(1) as usize;
+    let shown = (axes - first.min(axes)).min(room);
     let [head, table, arm_table, sparks, help] = Layout::vertical([
         Constraint::Length(5),
-        Constraint::Length(axes as u16 + 3),
-        Constraint::Length(if arms == 0 { 0 } else { arms as u16 + 3 }),
+        Constraint::Length(shown as u16 + 3),
+        Constraint::Length(arm_height),
         Constraint::Min(0),
         Constraint::Length(1),
     ])
@@ -202,17 +224,21 @@ pub fn draw(frame: &mut Frame, v: &LiveView) {
         head,
     );
     if let Some(e) = &v.latest {
-        let rows = e.active_axes().iter().enumerate().map(|(k, a)| {
-            Row::new(vec![
-                v.name(k),
-                format!("{:+.4}", a.position_rad),
-                format!("{:+.3}", a.velocity_rad_s),
-                format!("{:+.5}", a.dob_nm),
-                format!("{:+.5}", a.rtob_nm),
-                format!("{:+.5}", a.torque_cmd_nm),
-                format!("{:+.3}", a.current_cmd_a),
-            ])
-        });
+        let window = first..first + shown;
+        let rows = e.active_axes()[window.clone()]
+            .iter()
+            .zip(window.clone())
+            .map(|(a, k)| {
+                Row::new(vec![
+                    v.name(k),
+                    format!("{:+.4}", a.position_rad),
+                    format!("{:+.3}", a.velocity_rad_s),
+                    format!("{:+.5}", a.dob_nm),
+                    format!("{:+.5}", a.rtob_nm),
+                    format!("{:+.5}", a.torque_cmd_nm),
+                    format!("{:+.3}", a.current_cmd_a),
+                ])
+            });
         let widths = [
             Constraint::Length(12),
             Constraint::Length(13),
@@ -222,6 +248,15 @@ pub fn draw(frame: &mut Frame, v: &LiveView) {
             Constraint::Length(12),
             Constraint::Length(10),
         ];
+        let title = if shown == axes {
+            " axes ".to_string()
+        } else {
+            format!(
+                " axes {}-{} of {axes} (Up/Down, PgUp/PgDn to scroll) ",
+                window.start + 1,
+                window.end
+            )
+        };
         frame.render_widget(
             Table::new(rows, widths)
                 .header(
@@ -236,15 +271,18 @@ pub fn draw(frame: &mut Frame, v: &LiveView) {
                     ])
                     .style(Style::default().add_modifier(Modifier::BOLD)),
                 )
-                .block(Block::default().borders(Borders::ALL).title(" axes ")),
+                .block(Block::default().borders(Borders::ALL).title(title)),
             table,
         );
         if arms > 0 {
             draw_arms(frame, e.active_arms(), arm_table);
         }
-        draw_sparklines(frame, v, axes, sparks);
+        draw_sparklines(frame, v, window, sparks);
     }
-    frame.render_widget(Paragraph::new("q, Esc or Ctrl-C: quit"), help);
+    frame.render_widget(
+        Paragraph::new("q, Esc or Ctrl-C: quit  |  Up/Down, PgUp/PgDn, Home: scroll the axes"),
+        help,
+    );
 }
 
 /// Each arm's tip wrench (base frame): what the surgeon's hand should feel.
@@ -290,13 +328,15 @@ fn draw_arms(frame: &mut Frame, arms: &[ArmEstimate], area: Rect) {
     );
 }
 
-fn draw_sparklines(frame: &mut Frame, v: &LiveView, axes: usize, area: Rect) {
-    if axes == 0 || area.height < 3 {
+/// The RTOB history of the axes in `window`, as many as fit (3 rows each at least).
+fn draw_sparklines(frame: &mut Frame, v: &LiveView, window: std::ops::Range<usize>, area: Rect) {
+    let fit = window.len().min(usize::from(area.height / 3));
+    if fit == 0 {
         return;
     }
-    let each = (area.height / axes as u16).max(3);
-    let rows = Layout::vertical(vec![Constraint::Length(each); axes]).split(area);
-    for (k, rect) in rows.iter().enumerate().take(axes) {
+    let each = area.height / fit as u16;
+    let rows = Layout::vertical(vec![Constraint::Length(each); fit]).split(area);
+    for (k, rect) in window.zip(rows.iter()) {
         let (data, lo, hi) = bars(&v.rtob_history_nm[k]);
         let title = format!(
             " {} RTOB, last {:.0} s: {lo:+.5} .. {hi:+.5} N*m ",
@@ -352,6 +392,14 @@ pub fn run(
                         k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
                     if ctrl_c || matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
                         return Ok(());
+                    }
+                    match k.code {
+                        KeyCode::Up => view.scroll(-1),
+                        KeyCode::Down => view.scroll(1),
+                        KeyCode::PageUp => view.scroll(-10),
+                        KeyCode::PageDown => view.scroll(10),
+                        KeyCode::Home => view.first_axis = 0,
+                        _ => {}
                     }
                 }
             }
@@ -445,6 +493,34 @@ mod tests {
         v.estimate(&faulted);
         assert!(screen(&v, 150, 30).contains("faults emergency stop"));
         assert!(!screen(&v, 150, 30).contains("instrument tips"));
+    }
+
+    #[test]
+    fn a_whole_console_scrolls_through_its_axes() {
+        let names: Vec<String> = (0..MAX_AXES).map(|k| format!("j{k}")).collect();
+        let mut v = LiveView::new(names);
+        let mut s = sample(1);
+        s.axis_count = MAX_AXES as u32;
+        for (k, a) in s.axes.iter_mut().enumerate() {
+            a.position_rad = k as f64;
+        }
+        v.estimate(&s);
+        // 40 rows: header 5, table borders and header 3, a sparkline 3, help 1: 28 axes.
+        let text = screen(&v, 150, 40);
+        assert!(text.contains("axes 1-28 of 64"), "{text}");
+        assert!(text.contains("j0 ") && text.contains("j27 ") && !text.contains("j28 "));
+        v.scroll(30);
+        let text = screen(&v, 150, 40);
+        assert!(text.contains("axes 31-58 of 64"), "{text}");
+        assert!(text.contains("+30.0000") && !text.contains("+29.0000"));
+        v.scroll(100);
+        assert_eq!(v.first_axis, MAX_AXES - 1, "at most the last axis first");
+        assert!(screen(&v, 150, 40).contains("axes 64-64 of 64"));
+        v.scroll(-1000);
+        assert_eq!(v.first_axis, 0);
+        // Tall enough for all: no scrolling.
+        let tall = screen(&v, 150, 200);
+        assert!(!tall.contains("of 64") && tall.contains("j63 "), "{tall}");
     }
 
     #[test]
