@@ -69,6 +69,7 @@ pub fn host_decoders(data: &[u8]) -> DecodeCounts {
             pdo_mapping: Default::default(),
             scaling,
             torque_limit_nm: 2.0,
+            frame_kind: Default::default(),
         })
         .expect("valid codec")
     });

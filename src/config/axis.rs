@@ -11,7 +11,7 @@ use super::sim::{sim, SimSettings};
 use super::ConfigError;
 use crate::drive::cia402::startup::CstPdoMapping;
 use crate::drive::mit::MitLimits;
-use crate::drive::ProtocolKind;
+use crate::drive::{FrameKind, ProtocolKind};
 use crate::model::{GearboxParams, NominalParams};
 use std::ops::Bound::{Excluded, Included};
 
@@ -33,6 +33,10 @@ pub struct AxisSettings {
     /// CiA 402: the PDOs of the cyclic exchange (`pdo-mapping`, default standard);
     /// standard for MIT, which ignores it.
     pub pdo_mapping: CstPdoMapping,
+    /// The format of the axis's frames: CAN FD (with the bus's `bit-rate-switch`) for a
+    /// Damiao axis on a `bus.fd = true` bus, classic otherwise
+    /// ([`super::BusSettings::frame_kind_of`]).
+    pub frame_kind: FrameKind,
     /// Encoder increments per motor revolution.
     pub increments_per_rev: u32,
     pub gearbox: GearboxParams,
@@ -220,6 +224,7 @@ pub fn axis(
         mit_reply_id,
         mit_limits,
         pdo_mapping,
+        frame_kind: FrameKind::Classic,
         increments_per_rev,
         gearbox,
         rated_torque_output_nm,

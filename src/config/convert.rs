@@ -89,6 +89,7 @@ impl AxisSettings {
                 mit_limits: self.mit_limits,
             },
             torque_limit_nm: self.limits.torque_limit_nm,
+            frame_kind: self.frame_kind,
         }
     }
 

@@ -3,7 +3,7 @@
 use super::check::{int, name, real, real_or, required, Result};
 use super::raw::{BusKind, RawBus, RawDaemon, RawDriveClock, SimMode, StartMode};
 use super::ConfigError;
-use crate::drive::DriveClock;
+use crate::drive::{DriveClock, FrameKind, ProtocolKind};
 use crate::sim::SimBusMode;
 use std::ops::Bound::{Excluded, Included};
 use std::path::PathBuf;
@@ -61,8 +61,13 @@ pub struct BusSettings {
     pub bitrate_bps: u32,
     /// CAN FD data-phase bitrate, bit/s (only with `fd`).
     pub data_bitrate_bps: Option<u32>,
-    /// Open a CAN FD socket (the drives still get classic frames).
+    /// A CAN FD bus: the socket is an FD socket, Damiao axes send and receive CAN FD
+    /// frames, every other axis classic frames.
     pub fd: bool,
+    /// Every FD frame sent with bit-rate switch (data phase at `data_bitrate_bps`). A bus
+    /// property, not an axis one: every FD node on the bus samples the data phase at the
+    /// one data bitrate, and OpenArm sets `CANFD_BRS` on every frame of an FD socket.
+    pub bit_rate_switch: bool,
     pub sim_mode: SimBusMode,
     /// Bus load above which the check warns, fraction of capacity.
     pub bus_load_warn_fraction: f64,
@@ -76,6 +81,27 @@ pub struct BusSettings {
 }
 
 impl BusSettings {
+    /// The format of the frames of an axis speaking `protocol` on this bus: CAN FD (with
+    /// BRS as [`Self::bit_rate_switch`] says) for Damiao motors on an FD bus; classic for
+    /// CiA 402 drives and CubeMars motors (CAN 2.0 only) on any bus.
+    pub fn frame_kind_of(&self, protocol: ProtocolKind) -> FrameKind {
+        match protocol {
+            ProtocolKind::MitDamiao if self.fd => FrameKind::Fd {
+                brs: self.bit_rate_switch,
+            },
+            _ => FrameKind::Classic,
+        }
+    }
+
+    /// Bitrate of an FD frame's data phase, bit/s: the data bitrate with bit-rate switch,
+    /// else the nominal one.
+    pub fn data_phase_bitrate_bps(&self) -> u32 {
+        match (self.bit_rate_switch, self.data_bitrate_bps) {
+            (true, Some(d)) => d,
+            _ => self.bitrate_bps,
+        }
+    }
+
     /// [`Self::sdo_timeout_ms`] in ns.
     pub fn sdo_timeout_ns(&self) -> u64 {
         u64::from(self.sdo_timeout_ms) * 1_000_000
@@ -244,6 +270,22 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
             "the FD data phase runs at least at the nominal bitrate and at most 8 Mbit/s",
         )? as u32),
     };
+    let bit_rate_switch = match (raw.bit_rate_switch, fd, data_bitrate_bps) {
+        (None, _, d) => d.is_some(),
+        (Some(_), false, _) => {
+            return Err(ConfigError::new(
+                p("bit-rate-switch"),
+                "is set but bus.fd = false; set fd = true for CAN FD, or remove bit-rate-switch",
+            ))
+        }
+        (Some(true), true, None) => {
+            return Err(ConfigError::new(
+                p("bit-rate-switch"),
+                "needs bus.data-bitrate (the data phase's bitrate, e.g. 5000000, as `ip link                  set ... dbitrate` sets it)",
+            ))
+        }
+        (Some(v), true, _) => v,
+    };
     let bus_load_warn_fraction =
         real_or(&p("bus-load-warn"), raw.bus_load_warn, 0.7, |path, v| {
             real(
@@ -261,6 +303,7 @@ pub fn bus(raw: &RawBus) -> Result<BusSettings> {
         bitrate_bps,
         data_bitrate_bps,
         fd,
+        bit_rate_switch,
         sim_mode,
         bus_load_warn_fraction,
         sdo_timeout_ms: raw.sdo_timeout_ms.map_or(Ok(200), |v| {

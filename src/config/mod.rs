@@ -172,7 +172,8 @@ impl Config {
         }
         let mut axes: Vec<AxisSettings> = Vec::with_capacity(raw.axis.len());
         for (i, a) in raw.axis.iter().enumerate() {
-            let a = axis::axis(i, a, period_s, &safety, &mut warnings)?;
+            let mut a = axis::axis(i, a, period_s, &safety, &mut warnings)?;
+            a.frame_kind = bus.frame_kind_of(a.protocol);
             if let Some(j) = axes.iter().position(|b| b.name == a.name) {
                 return Err(ConfigError::new(
                     format!("axis[{i}].name"),

@@ -58,6 +58,7 @@ pub struct RawBus {
     pub bitrate: Option<i64>,
     pub data_bitrate: Option<i64>,
     pub fd: Option<bool>,
+    pub bit_rate_switch: Option<bool>,
     pub sim_mode: Option<SimMode>,
     pub bus_load_warn: Option<f64>,
     pub sdo_timeout_ms: Option<i64>,

@@ -155,6 +155,22 @@ fn bus_rules() {
         (c.bus.kind, c.bus.data_bitrate_bps, c.bus.sim_mode),
         (BusKind::Socketcan, Some(5_000_000), SimBusMode::Lockstep)
     );
+    // BRS follows data-bitrate unless said otherwise.
+    assert!(c.bus.bit_rate_switch);
+    assert_eq!(c.bus.data_phase_bitrate_bps(), 5_000_000);
+    let c = config_of(&[(BUS, "kind = \"sim\"\nfd = true\n")]);
+    assert!(!c.bus.bit_rate_switch);
+    assert_eq!(c.bus.data_phase_bitrate_bps(), 1_000_000);
+    let c = config_of(&[(
+        BUS,
+        "kind = \"sim\"\nfd = true\ndata-bitrate = 5000000\nbit-rate-switch = false\n",
+    )]);
+    assert!(!c.bus.bit_rate_switch);
+    assert_eq!(c.bus.data_phase_bitrate_bps(), 1_000_000);
+    let e = error_of(&[(BUS, "kind = \"sim\"\nbit-rate-switch = true\n")]);
+    assert_error(&e, "bus.bit-rate-switch", &["bus.fd = false"]);
+    let e = error_of(&[(BUS, "kind = \"sim\"\nfd = true\nbit-rate-switch = true\n")]);
+    assert_error(&e, "bus.bit-rate-switch", &["needs bus.data-bitrate"]);
 }
 
 #[test]

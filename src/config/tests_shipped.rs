@@ -19,9 +19,10 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 27] = [
+const ALTERNATIVES: [&str; 28] = [
     "ipc.event-service",
     "bus.data-bitrate",
+    "bus.bit-rate-switch",
     "axis.mit-reply-id",
     "axis.sim.command-timeout-ms",
     "axis.mit-limits.p-min-rad",

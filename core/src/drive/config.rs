@@ -8,7 +8,7 @@ use super::protocol::{
     CanIdList, CommandEncodeError, Consumed, CycleFrames, DriveProtocol, Feedback, PowerRequest,
     ProtocolKind, TorqueRange,
 };
-use super::{CanFrame, FrameDecodeError};
+use super::{CanFrame, FrameDecodeError, FrameKind};
 
 /// Scaling of one axis. Fields a protocol does not use are ignored.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +36,9 @@ pub struct AxisConfig {
     pub scaling: AxisScaling,
     /// Largest torque command magnitude, N*m (> 0).
     pub torque_limit_nm: f64,
+    /// MIT: the format of the axis's frames (classic, or CAN FD with or without BRS);
+    /// CiA 402 axes send classic frames whatever it says.
+    pub frame_kind: FrameKind,
 }
 
 /// Why an [`AxisConfig`] is unusable.
@@ -95,13 +98,16 @@ impl AnyDrive {
                 } else {
                     MitFlavor::CubeMars
                 };
-                Ok(Self::Mit(MitDrive::new(
-                    flavor,
-                    cfg.node_id,
-                    cfg.mit_reply_id,
-                    s.mit_limits,
-                    cfg.torque_limit_nm,
-                )?))
+                Ok(Self::Mit(
+                    MitDrive::new(
+                        flavor,
+                        cfg.node_id,
+                        cfg.mit_reply_id,
+                        s.mit_limits,
+                        cfg.torque_limit_nm,
+                    )?
+                    .with_frame_kind(cfg.frame_kind),
+                ))
             }
         }
     }
@@ -180,6 +186,7 @@ mod tests {
                 mit_limits: MitLimits::AK80_9,
             },
             torque_limit_nm: 3.0,
+            frame_kind: FrameKind::Classic,
         }
     }
 
@@ -217,6 +224,20 @@ mod tests {
                 .feedback_frames_per_cycle(),
             1
         );
+        // The frame kind reaches the MIT codec; a CiA 402 axis stays classic.
+        let mut c = cfg(ProtocolKind::MitDamiao);
+        c.frame_kind = FrameKind::Fd { brs: true };
+        let mut d = AnyDrive::from_config(&c).unwrap();
+        let f = d.command_frames(0.0).unwrap().as_slice()[0];
+        assert_eq!(f.to_string(), "003##1FFFFFFFFFFFFFFFD");
+        c.protocol = ProtocolKind::Cia402Cst;
+        let mut d = AnyDrive::from_config(&c).unwrap();
+        assert!(d
+            .command_frames(0.0)
+            .unwrap()
+            .as_slice()
+            .iter()
+            .all(|f| !f.is_fd()));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //!
 //! | module | content |
 //! |---|---|
-//! | [`frame`] | [`CanFrame`], the crate's own 11-bit CAN frame, and the shared errors |
+//! | [`frame`] | [`CanFrame`], the crate's own 11-bit CAN frame (classic or FD), and the shared errors |
 //! | [`cia402`] | CANopen CiA 301 services and the CiA 402 profile in CST mode |
 //! | [`mit`] | MIT mode of CubeMars AK / Damiao DM motors |
 //! | [`protocol`] | [`DriveProtocol`], the trait the cycle code uses |
@@ -21,7 +21,7 @@ pub mod mit;
 pub mod protocol;
 
 pub use config::{AnyDrive, AxisConfig, AxisConfigBuildError, AxisScaling};
-pub use frame::{CanFrame, FrameBuildError, FrameDecodeError};
+pub use frame::{CanFrame, FrameBuildError, FrameDecodeError, FrameKind};
 pub use protocol::{
     AxisStatus, CanIdList, CommandEncodeError, Consumed, CycleFrames, DriveClock, DriveProtocol,
     Feedback, PowerRequest, ProtocolKind, TorqueRange,

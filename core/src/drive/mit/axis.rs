@@ -2,13 +2,19 @@
 //! torque mode (`kp = kd = 0`, feed-forward torque only). Every frame sent to the motor
 //! is answered with one reply, so a frame is sent every cycle, also while disabled
 //! (exit motor mode, which is idempotent).
+//!
+//! Frame format: classic by default; [`MitDrive::with_frame_kind`] makes the axis send
+//! its commands as CAN FD frames (8 data bytes, DLC 8, BRS as the bus is configured), as
+//! Damiao motors configured for CAN FD expect (OpenArm: 1 Mbit/s nominal, 5 Mbit/s data,
+//! BRS on every frame). Replies are decoded whatever their format: the payload is the
+//! same 8 bytes.
 
 use super::{MitCommand, MitCommandValues, MitLimits, MitReply, MitSpecial};
 use crate::drive::protocol::{
     AxisStatus, CanIdList, CommandEncodeError, Consumed, CycleFrames, DriveProtocol, Feedback,
     PowerRequest, ProtocolKind, TorqueRange,
 };
-use crate::drive::{AxisConfigBuildError, CanFrame, FrameDecodeError};
+use crate::drive::{AxisConfigBuildError, CanFrame, FrameDecodeError, FrameKind};
 
 /// Vendor variant of the MIT protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -56,6 +62,7 @@ pub struct MitDrive {
     entered: bool,
     damiao_status: Option<u8>,
     feedback: Feedback,
+    frame_kind: FrameKind,
 }
 
 impl MitDrive {
@@ -98,7 +105,20 @@ impl MitDrive {
             entered: false,
             damiao_status: None,
             feedback: Feedback::UNKNOWN,
+            frame_kind: FrameKind::Classic,
         })
+    }
+
+    /// The same axis sending its frames as `kind` (classic, or CAN FD with or without
+    /// bit-rate switch).
+    pub const fn with_frame_kind(mut self, kind: FrameKind) -> Self {
+        self.frame_kind = kind;
+        self
+    }
+
+    /// The format of the frames the axis sends.
+    pub const fn frame_kind(&self) -> FrameKind {
+        self.frame_kind
     }
 
     /// The vendor variant.
@@ -130,7 +150,7 @@ impl MitDrive {
     }
 
     fn frame(&self, bytes: [u8; 8]) -> CanFrame {
-        CanFrame::from_valid(u16::from(self.motor_id), &bytes)
+        CanFrame::from_valid(u16::from(self.motor_id), &bytes).short_as(self.frame_kind)
     }
 }
 
@@ -443,6 +463,42 @@ mod tests {
             Err(FrameDecodeError::WrongNode {
                 expected: 2,
                 got: 3
+            })
+        );
+    }
+
+    #[test]
+    fn damiao_over_can_fd_sends_fd_frames_with_brs_and_reads_fd_replies() {
+        let mut d = damiao().with_frame_kind(FrameKind::Fd { brs: true });
+        assert_eq!(d.frame_kind(), FrameKind::Fd { brs: true });
+        // disabled: exit motor mode to id 2 as an FD frame with BRS, DLC 8
+        let f = d.command_frames(0.0).unwrap().as_slice()[0];
+        assert_eq!((f.id(), f.len(), f.dlc()), (0x002, 8, 8));
+        assert_eq!(f.kind(), FrameKind::Fd { brs: true });
+        assert_eq!(f.to_string(), "002##1FFFFFFFFFFFFFFFD");
+        d.set_power(PowerRequest::Enable);
+        let f = d.command_frames(0.0).unwrap().as_slice()[0];
+        assert_eq!(f.to_string(), "002##1FFFFFFFFFFFFFFFC");
+        // FD reply from motor 2, enabled (0x12): decoded as the classic one would be
+        let r =
+            CanFrame::new_fd(0x012, &[0x12, 0x80, 0x00, 0x80, 0x08, 0x00, 30, 35], true).unwrap();
+        assert!(d.owns(&r));
+        assert_eq!(d.consume(&r), Ok(Consumed::Feedback));
+        assert_eq!(d.feedback().status, AxisStatus::Enabled);
+        // t = 1 N*m: 0x8CC as in the classic test; same bytes, FD format with BRS
+        let f = d.command_frames(1.0).unwrap().as_slice()[0];
+        assert_eq!(f.to_string(), "002##17FFF7FF0000008CC");
+        // FD without BRS: flags nibble 0
+        let mut nobrs = damiao().with_frame_kind(FrameKind::Fd { brs: false });
+        let f = nobrs.command_frames(0.0).unwrap().as_slice()[0];
+        assert_eq!(f.to_string(), "002##0FFFFFFFFFFFFFFFD");
+        // A 12-byte FD reply is not a Damiao reply
+        let long = CanFrame::new_fd(0x012, &[0x12; 12], true).unwrap();
+        assert_eq!(
+            d.consume(&long),
+            Err(FrameDecodeError::WrongLength {
+                expected: 8,
+                got: 12
             })
         );
     }

@@ -13,6 +13,9 @@
 //! motor mode (torque 0, `watchdog_tripped`); a Damiao then reports status 0xD
 //! ("communication lost") until FB. Either flavour needs FC again to apply torque.
 //!
+//! Frame format: a Damiao motor answers in the format of the command (classic, or CAN FD
+//! with the command's BRS flag); a CubeMars motor (CAN 2.0 only) ignores FD frames.
+//!
 //! Power-on is the first call; the plant's clock starts at that bus time.
 
 #[cfg(test)]
@@ -341,10 +344,16 @@ impl SimDrive for SimMitDrive {
         SimMitDrive::inject_fault(self, nibble);
     }
 
-    /// Frames to the motor id of 8 bytes are obeyed and answered; others are ignored.
+    /// Frames to the motor id of 8 bytes are obeyed and answered in the command's format
+    /// (a Damiao motor configured for CAN FD answers an FD frame with an FD frame, with
+    /// the command's BRS flag); others are ignored, FD frames to a CubeMars motor too
+    /// (CAN 2.0 only).
     fn receive(&mut self, now_us: u64, frame: &CanFrame, out: &mut FrameQueue) {
         self.step_to(now_us);
         if frame.id() != u32::from(self.cfg.motor_id) {
+            return;
+        }
+        if frame.is_fd() && self.cfg.flavor == MitFlavor::CubeMars {
             return;
         }
         let Ok(f) = MitFrame::from_frame(frame) else {
@@ -352,7 +361,7 @@ impl SimDrive for SimMitDrive {
         };
         self.on_frame(&f);
         if let Some(reply) = self.reply() {
-            out.push(reply);
+            out.push(reply.short_as(frame.kind()));
         }
     }
 

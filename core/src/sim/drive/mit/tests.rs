@@ -346,3 +346,37 @@ fn config_validation() {
         Err(SimDriveConfigError::MitLimits(_))
     ));
 }
+
+#[test]
+fn damiao_answers_fd_with_fd_and_cubemars_ignores_fd() {
+    use crate::drive::FrameKind;
+    let mut r = Rig::new(damiao());
+    // At rest, disabled (status 0), motor 2: [02 | 7F FF | 7F | F7 | FF | 30 35 degC],
+    // the DM-J4310 mid codes p 0x7FFF, v 0x7FF, t 0x7FF.
+    let classic = CanFrame::new(0x012, &[0x02, 0x7F, 0xFF, 0x7F, 0xF7, 0xFF, 30, 35]).unwrap();
+    let exit = special(MitSpecial::ExitMotorMode, 2);
+    assert_eq!(r.send(exit), vec![classic]);
+    let fd = exit.with_kind(FrameKind::Fd { brs: true }).unwrap();
+    let reply = r.send(fd);
+    assert_eq!(reply.len(), 1);
+    assert_eq!(reply[0].to_string(), "012##1027FFF7FF7FF1E23");
+    assert_eq!(reply[0].with_kind(FrameKind::Classic), Ok(classic));
+    let nobrs = exit.with_kind(FrameKind::Fd { brs: false }).unwrap();
+    assert_eq!(r.send(nobrs)[0].kind(), FrameKind::Fd { brs: false });
+    // The host axis over FD with BRS against it: enable, then torque, all replies FD.
+    let mut r = Rig::new(damiao());
+    r.host = r.host.with_frame_kind(FrameKind::Fd { brs: true });
+    r.host.set_power(PowerRequest::Enable);
+    for _ in 0..3 {
+        r.cycle(1.0);
+    }
+    assert_eq!(r.statuses, [1, 1, 1]);
+    assert!(r.sim.motor_mode());
+    // CubeMars: FD frames are not for it.
+    let mut c = Rig::new(cubemars());
+    let enter = special(MitSpecial::EnterMotorMode, 1)
+        .with_kind(FrameKind::Fd { brs: true })
+        .unwrap();
+    assert!(c.send(enter).is_empty());
+    assert!(!c.sim.motor_mode());
+}
