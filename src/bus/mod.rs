@@ -13,12 +13,16 @@ mod socketcan;
 
 pub use clock::{monotonic_now_ns, sleep_until_ns};
 pub use error_frame::{
-    class as error_class, decode_error_frame, BusErrorFrame, ControllerState, CAN_ERR_FLAG,
+    class as error_class, decode_error_frame, BusErrorFrame, ControllerState, ProtocolViolation,
+    CAN_ERR_FLAG, DATA_PHASE_LOCATIONS,
 };
-pub use load::{frame_bits_worst_case, BusLoad, BusLoadError, FrameFormat, LoadVerdict};
+pub use load::{
+    fd_frame_bits_worst_case, frame_bits_worst_case, BusLoad, BusLoadError, FdFrameBits,
+    FrameFormat, LoadVerdict,
+};
 pub use sdo_client::{run_sdo_plan, sdo_transfer, SdoTransferError};
 pub use sim::{SimBus, SimBusMode};
-pub use socketcan::{restart_interface, SocketCanBus, SocketCanConfig};
+pub use socketcan::{restart_interface, SocketCanBus, SocketCanConfig, SocketCanStats};
 
 use crate::drive::CanFrame;
 
@@ -49,6 +53,13 @@ pub enum BusSendError {
     /// The interface is down or gone.
     #[error("CAN interface is down")]
     InterfaceDown,
+    /// A CAN FD frame on a bus opened without FD (`bus.fd = false`).
+    #[error("CAN FD frame on a classic CAN socket (set bus.fd = true)")]
+    FdNotEnabled,
+    /// The interface refused a CAN FD frame: it is not FD-capable or not configured for FD
+    /// (MTU 16; `ip link set IF type can ... fd on`, for vcan `ip link set IF mtu 72`).
+    #[error("the CAN interface does not accept CAN FD frames (MTU 16: enable FD on it)")]
+    FdNotSupported,
     /// Any other OS error (errno).
     #[error("CAN send failed: errno {0}")]
     Os(i32),

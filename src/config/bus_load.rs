@@ -7,7 +7,7 @@ use super::raw::BusKind;
 use super::ConfigError;
 use crate::bus::{BusLoad, BusLoadError, FrameFormat, LoadVerdict};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
-use crate::drive::ProtocolKind;
+use crate::drive::{FrameKind, ProtocolKind};
 use crate::sim::SimBusMode;
 
 /// Frames (format, data bytes) sent or received on the bus in one cycle.
@@ -15,9 +15,14 @@ use crate::sim::SimBusMode;
 /// CiA 402: one SYNC (0 B) for the bus, per axis the PDOs of its `pdo-mapping`, each as
 /// long as its mapping: standard RPDO1 (4 B), TPDO1 (8 B), TPDO2 (4 B); compact RPDO1
 /// (4 B), TPDO1 (8 B).
-/// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao).
+/// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao), in the
+/// axis's frame format (CAN FD for a Damiao axis on an FD bus, with BRS as the bus says).
 pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     let std = FrameFormat::ClassicStandard;
+    let format_of = |a: &AxisSettings| match a.frame_kind {
+        FrameKind::Classic => std,
+        FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
+    };
     let mut frames = Vec::new();
     if axes.iter().any(|a| a.protocol == ProtocolKind::Cia402Cst) {
         frames.push((std, 0));
@@ -30,14 +35,15 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
                     .iter()
                     .map(|(_, mapping)| (std, mapping.byte_len())),
             ),
-            ProtocolKind::MitCubeMars => frames.extend([(std, 8), (std, 6)]),
-            ProtocolKind::MitDamiao => frames.extend([(std, 8), (std, 8)]),
+            ProtocolKind::MitCubeMars => frames.extend([(format_of(a), 8), (format_of(a), 6)]),
+            ProtocolKind::MitDamiao => frames.extend([(format_of(a), 8), (format_of(a), 8)]),
         }
     }
     frames
 }
 
-/// Load at the nominal bitrate; refuse above 100 %, warn above `bus.bus-load-warn`.
+/// Load at the nominal bitrate (FD data phases with BRS at `bus.data-bitrate`); refuse
+/// above 100 %, warn above `bus.bus-load-warn`.
 ///
 /// A lockstep simulation (`kind = "sim"`, `sim-mode = "lockstep"`) has no bit timing: its
 /// frames take no time, so more than a bus carries runs there (the arm experiments drive
@@ -51,12 +57,35 @@ pub fn bus_load(
 ) -> Result<BusLoad> {
     let frames = cycle_frames(axes);
     let bad = |e: BusLoadError| ConfigError::new("bus.bitrate", e.to_string());
-    let load = BusLoad::of(&frames, f64::from(bus.bitrate_bps), period_s).map_err(bad)?;
-    let what = format!(
-        "{} frames per cycle at {rate_hz} Hz on {} bit/s",
-        frames.len(),
-        bus.bitrate_bps
-    );
+    let load = BusLoad::of(
+        &frames,
+        f64::from(bus.bitrate_bps),
+        f64::from(bus.data_phase_bitrate_bps()),
+        period_s,
+    )
+    .map_err(bad)?;
+    let fd_frames = frames
+        .iter()
+        .filter(|(f, _)| matches!(f, FrameFormat::FdStandard { .. }))
+        .count();
+    let data_rate = if bus.bit_rate_switch {
+        format!(", data phase {} bit/s", bus.data_phase_bitrate_bps())
+    } else {
+        String::new()
+    };
+    let what = if fd_frames == 0 {
+        format!(
+            "{} frames per cycle at {rate_hz} Hz on {} bit/s",
+            frames.len(),
+            bus.bitrate_bps
+        )
+    } else {
+        format!(
+            "{} frames per cycle, {fd_frames} of them CAN FD, at {rate_hz} Hz on {} bit/s{data_rate}",
+            frames.len(),
+            bus.bitrate_bps
+        )
+    };
     let lockstep = bus.kind == BusKind::Sim && bus.sim_mode == SimBusMode::Lockstep;
     match load.verdict(bus.bus_load_warn_fraction) {
         Err(e) if lockstep => {

@@ -4,6 +4,7 @@
 
 use super::check::num;
 use super::{BusKind, Config, GainsSource};
+use crate::bus::{BusLoad, FrameFormat};
 use crate::control::SideGains;
 use crate::filter::{Discretization, FirstOrderCoeffs};
 use crate::units::{nyquist_rad_s, rad_s_to_hz};
@@ -50,15 +51,48 @@ pub fn report(c: &Config) -> String {
         BusKind::Socketcan => "socketcan",
     };
     let l = &c.bus_load;
+    let fd = match (c.bus.fd, c.bus.bit_rate_switch) {
+        (false, _) => String::new(),
+        (true, true) => format!(
+            " (CAN FD, data phase {} bit/s with bit-rate switch)",
+            c.bus.data_phase_bitrate_bps()
+        ),
+        (true, false) => " (CAN FD without bit-rate switch)".to_owned(),
+    };
     let _ = writeln!(
         out,
-        "bus: {kind} {} at {} bit/s, load {} % ({} of {} worst-case bits per cycle; warn above {} %)",
+        "bus: {kind} {} at {} bit/s{fd}, load {} % ({} of {} worst-case bits per cycle{}; warn above {} %)",
         c.bus.interface,
         c.bus.bitrate_bps,
         num(l.utilisation * 100.0),
         l.bits_per_cycle,
         num(l.capacity_bits_per_cycle),
+        l.fd_description(),
         num(c.bus.bus_load_warn_fraction * 100.0)
+    );
+    // The load's two shares: classic frames and CAN FD frames.
+    let (fd_frames, classic): (Vec<_>, Vec<_>) = super::cycle_frames(&c.axes)
+        .into_iter()
+        .partition(|(f, _)| matches!(f, FrameFormat::FdStandard { .. }));
+    let share = |frames: &[(FrameFormat, u8)]| {
+        BusLoad::of(
+            frames,
+            f64::from(c.bus.bitrate_bps),
+            f64::from(c.bus.data_phase_bitrate_bps()),
+            d.period_s(),
+        )
+        .map_or_else(
+            |_| "?".to_owned(),
+            |l| format!("{} %", num(l.utilisation * 100.0)),
+        )
+    };
+    let _ = writeln!(
+        out,
+        "bus load by format: {} classic frames {}, {} CAN FD frames {}",
+        classic.len(),
+        share(&classic),
+        fd_frames.len(),
+        share(&fd_frames)
     );
     for (i, a) in c.axes.iter().enumerate() {
         let o = &a.observer;
