@@ -1,5 +1,12 @@
 //! SocketCAN implementation of [`CanBus`] on the `socketcan` crate.
 //!
+//! Classic and CAN FD: with `fd` the socket is a CAN FD socket (`CAN_RAW_FD_FRAMES`),
+//! which sends and receives both formats; each [`CanFrame`] goes out in its own format
+//! ([`crate::drive::FrameKind`], `CANFD_BRS` set for BRS) and received FD frames become
+//! FD frames. An FD frame on a classic socket is refused ([`BusSendError::FdNotEnabled`]);
+//! one the interface refuses (MTU 16: not FD-capable, or a vcan without `mtu 72`) is
+//! [`BusSendError::FdNotSupported`].
+//!
 //! Writes are non-blocking (a full transmit queue is reported, never waited on); reads
 //! wait with `ppoll` until the cycle's receive deadline. Kernel receive filters admit
 //! only the configured ids, plus all error frames. Receive timestamps are taken on
@@ -9,10 +16,11 @@ use super::error_frame::{class, decode_error_frame, CAN_ERR_FLAG};
 use super::{
     monotonic_now_ns, sleep_until_ns, BusEvent, BusReceiveError, BusSendError, CanBus, RxFrame,
 };
-use crate::drive::CanFrame;
+use crate::drive::{CanFrame, FrameKind};
+use socketcan::id::FdFlags;
 use socketcan::{
-    CanDataFrame, CanFdSocket, CanFilter, CanInterface, CanRawFrame, CanSocket, EmbeddedFrame,
-    Socket, SocketOptions, StandardId,
+    CanDataFrame, CanFdFrame, CanFdSocket, CanFilter, CanInterface, CanRawFrame, CanSocket,
+    EmbeddedFrame, Socket, SocketOptions, StandardId,
 };
 use std::os::fd::AsRawFd;
 
@@ -49,8 +57,8 @@ const CAN_SFF_MASK: u32 = 0x0000_07FF;
 pub struct SocketCanConfig {
     /// Interface name, e.g. `can0` or `vcan0`.
     pub interface: String,
-    /// Open a CAN FD socket (classic frames are still sent; FD frames are received and
-    /// counted as unsupported, since no drive protocol here uses them).
+    /// Open a CAN FD socket: frames are sent in their own format (classic or FD) and FD
+    /// frames are received. Without it, FD frames are refused on send and never received.
     pub fd: bool,
     /// Standard ids to receive; empty receives everything.
     pub receive_ids: Vec<u32>,
@@ -65,15 +73,41 @@ enum Sock {
     Fd(CanFdSocket),
 }
 
-/// Counters of what the bus layer skipped or could not do.
+/// Counters of what the bus layer sent, skipped or could not do, and of the errors the
+/// kernel reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SocketCanStats {
-    /// Extended-id, remote or CAN FD frames received and skipped.
+    /// Extended-id or remote frames, or frames of a length no format allows, received and
+    /// skipped.
     pub unsupported_frames: u64,
-    /// Error frames received.
+    /// Error frames received (every class).
     pub error_frames: u64,
+    /// Of those, protocol violations (`CAN_ERR_PROT`: bit, form, stuff or CRC errors; on
+    /// an FD bus also those of the data phase, which the kernel reports the same way).
+    pub protocol_errors: u64,
+    /// Of those, the ones the kernel locates in a field that an FD frame with BRS sends
+    /// at the data bitrate (DLC, data, CRC sequence or delimiter,
+    /// [`super::error_frame::ProtocolViolation::in_data_phase_field`]).
+    pub data_phase_protocol_errors: u64,
     /// Frames not sent because the transmit queue was full.
     pub tx_queue_full: u64,
+    /// CAN FD frames sent.
+    pub fd_frames_sent: u64,
+    /// CAN FD frames received.
+    pub fd_frames_received: u64,
+    /// CAN FD frames received with the error state indicator (`CANFD_ESI`) set: their
+    /// sender is error-passive.
+    pub fd_esi_frames: u64,
+    /// CAN FD frames not sent: the socket is classic, or the interface refused them.
+    pub fd_send_refused: u64,
+}
+
+/// One frame as read from the socket.
+enum Raw {
+    /// Raw id (with flags), length, data.
+    Classic(u32, u8, [u8; 8]),
+    /// Raw id (with flags), length, `canfd_frame.flags`, data.
+    Fd(u32, u8, u8, [u8; 64]),
 }
 
 /// A SocketCAN interface.
@@ -205,18 +239,65 @@ impl SocketCanBus {
         Ok(rc > 0)
     }
 
-    /// Read one raw frame: (raw id, length, data), or None if it is not a classic frame.
-    fn read_one(&mut self) -> std::io::Result<Option<(u32, u8, [u8; 8])>> {
+    /// Read one raw frame.
+    fn read_one(&mut self) -> std::io::Result<Raw> {
         match &self.sock {
             Sock::Classic(s) => {
                 let f = s.read_raw_frame()?;
-                Ok(Some((f.can_id, f.can_dlc.min(8), f.data)))
+                Ok(Raw::Classic(f.can_id, f.can_dlc.min(8), f.data))
             }
             Sock::Fd(s) => match s.read_raw_frame()? {
-                CanRawFrame::Classic(f) => Ok(Some((f.can_id, f.can_dlc.min(8), f.data))),
-                CanRawFrame::Fd(_) => Ok(None),
+                CanRawFrame::Classic(f) => Ok(Raw::Classic(f.can_id, f.can_dlc.min(8), f.data)),
+                CanRawFrame::Fd(f) => Ok(Raw::Fd(f.can_id, f.len, f.flags, f.data)),
             },
         }
+    }
+
+    /// Write one frame in its own format (non-blocking).
+    fn write_one(&mut self, f: &CanFrame) -> Result<(), BusSendError> {
+        let Some(id) = StandardId::new(f.id() as u16) else {
+            return Err(BusSendError::Os(libc::EINVAL));
+        };
+        let r = match (f.kind(), &self.sock) {
+            (FrameKind::Classic, sock) => {
+                let Some(frame) = CanDataFrame::new(id, f.data()) else {
+                    return Err(BusSendError::Os(libc::EINVAL));
+                };
+                match sock {
+                    Sock::Classic(s) => s.write_frame(&frame),
+                    Sock::Fd(s) => s.write_frame(&frame),
+                }
+            }
+            (FrameKind::Fd { .. }, Sock::Classic(_)) => {
+                self.stats.fd_send_refused += 1;
+                return Err(BusSendError::FdNotEnabled);
+            }
+            (FrameKind::Fd { brs }, Sock::Fd(s)) => {
+                let flags = if brs { FdFlags::BRS } else { FdFlags::empty() };
+                let Some(frame) = CanFdFrame::with_flags(id, f.data(), flags) else {
+                    return Err(BusSendError::Os(libc::EINVAL));
+                };
+                match s.write_frame(&frame) {
+                    Ok(()) => {
+                        self.stats.fd_frames_sent += 1;
+                        Ok(())
+                    }
+                    // The kernel refuses a CANFD_MTU write to a device whose MTU is CAN_MTU.
+                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) => {
+                        self.stats.fd_send_refused += 1;
+                        return Err(BusSendError::FdNotSupported);
+                    }
+                    Err(e) => Err(e),
+                }
+            }
+        };
+        r.map_err(|e| {
+            let e = send_error(&e);
+            if e == BusSendError::QueueFull {
+                self.stats.tx_queue_full += 1;
+            }
+            e
+        })
     }
 }
 
@@ -257,24 +338,10 @@ fn send_error(e: &std::io::Error) -> BusSendError {
 }
 
 impl CanBus for SocketCanBus {
-    /// Real-time safe: one non-blocking write per frame.
+    /// Real-time safe: one non-blocking write per frame, each in its own format.
     fn send(&mut self, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
         for (n, f) in frames.iter().enumerate() {
-            let Some(id) = StandardId::new(f.id() as u16) else {
-                return (n, Err(BusSendError::Os(libc::EINVAL)));
-            };
-            let Some(frame) = CanDataFrame::new(id, f.data()) else {
-                return (n, Err(BusSendError::Os(libc::EINVAL)));
-            };
-            let r = match &self.sock {
-                Sock::Classic(s) => s.write_frame(&frame),
-                Sock::Fd(s) => s.write_frame(&frame),
-            };
-            if let Err(e) = r {
-                let e = send_error(&e);
-                if e == BusSendError::QueueFull {
-                    self.stats.tx_queue_full += 1;
-                }
+            if let Err(e) = self.write_one(f) {
                 return (n, Err(e));
             }
         }
@@ -307,22 +374,43 @@ impl CanBus for SocketCanBus {
             } else {
                 monotonic_now_ns()
             };
-            let Some((raw_id, len, data)) = read else {
-                self.stats.unsupported_frames += 1;
-                continue;
-            };
-            if raw_id & CAN_ERR_FLAG != 0 {
-                self.stats.error_frames += 1;
-                if let Some(e) = decode_error_frame(raw_id, &data) {
-                    return Ok(Some(BusEvent::Error(e)));
+            let (raw_id, frame) = match read {
+                Raw::Classic(raw_id, len, data) => {
+                    if raw_id & CAN_ERR_FLAG != 0 {
+                        self.stats.error_frames += 1;
+                        let Some(e) = decode_error_frame(raw_id, &data) else {
+                            continue;
+                        };
+                        if let Some(p) = e.protocol {
+                            self.stats.protocol_errors += 1;
+                            if p.in_data_phase_field() {
+                                self.stats.data_phase_protocol_errors += 1;
+                            }
+                        }
+                        return Ok(Some(BusEvent::Error(e)));
+                    }
+                    (
+                        raw_id,
+                        CanFrame::from_parts(raw_id & CAN_SFF_MASK, len, data),
+                    )
                 }
-                continue;
-            }
-            if raw_id & (CAN_EFF_FLAG | CAN_RTR_FLAG) != 0 {
+                Raw::Fd(raw_id, len, flags, data) => {
+                    self.stats.fd_frames_received += 1;
+                    if flags & FdFlags::ESI.bits() != 0 {
+                        self.stats.fd_esi_frames += 1;
+                    }
+                    let brs = flags & FdFlags::BRS.bits() != 0;
+                    (
+                        raw_id,
+                        CanFrame::from_fd_parts(raw_id & CAN_SFF_MASK, len, brs, &data),
+                    )
+                }
+            };
+            if raw_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG) != 0 {
                 self.stats.unsupported_frames += 1;
                 continue;
             }
-            match CanFrame::from_parts(raw_id & CAN_SFF_MASK, len, data) {
+            match frame {
                 Ok(frame) => {
                     return Ok(Some(BusEvent::Frame(RxFrame {
                         frame,
