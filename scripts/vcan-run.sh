@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs a command with working SocketCAN interfaces vcan0 and vcan1; exits with its status.
+# Runs a command with working SocketCAN interfaces vcan0 and vcan1 (MTU 72: classic and
+# CAN FD frames); exits with its status.
 #
 #   scripts/vcan-run.sh <command> [args...]
 #
@@ -55,12 +56,19 @@ missing_pkgs() {
 }
 
 link_up() { ip -o link show dev "$1" 2>/dev/null | grep -Eq '<([^>]*,)?UP[,>]'; }
-try_native_link() { # make $1 an up vcan device, as far as this host allows
-    link_up "$1" && return 0
+link_fd() { ip -o link show dev "$1" 2>/dev/null | grep -q ' mtu 72 '; }
+try_native_link() { # make $1 an up vcan device that carries CAN FD (MTU 72), as far as this host allows
+    link_up "$1" && link_fd "$1" && return 0
     if ! ip link show dev "$1" >/dev/null 2>&1; then
         "${SUDO[@]}" ip link add dev "$1" type vcan 2>/dev/null ||
             { command -v modprobe >/dev/null && "${SUDO[@]}" modprobe vcan 2>/dev/null &&
                 "${SUDO[@]}" ip link add dev "$1" type vcan 2>/dev/null; } || return 1
+    fi
+    # vcan takes a new MTU only while down.
+    if ! link_fd "$1"; then
+        "${SUDO[@]}" ip link set dev "$1" down 2>/dev/null
+        "${SUDO[@]}" ip link set dev "$1" mtu 72 2>/dev/null ||
+            say "warning: cannot set $1 mtu 72: CAN FD frames will be refused on it"
     fi
     "${SUDO[@]}" ip link set dev "$1" up 2>/dev/null && link_up "$1"
 }
@@ -149,8 +157,10 @@ export PATH=/usr/sbin:/usr/bin:/sbin:/bin
 vcan_fail() { echo "vcan-run: error: in the VM: $*" >&2; echo 125 >"$run/status"; sync; exit 125; }
 modprobe vcan || vcan_fail "modprobe vcan failed"
 modprobe can_raw 2>/dev/null; modprobe can_bcm 2>/dev/null
+# MTU 72 (CANFD_MTU): the interfaces carry CAN FD frames as well as classic ones.
 for dev in vcan0 vcan1; do
-    ip link add dev "$dev" type vcan && ip link set dev "$dev" up || vcan_fail "cannot set up $dev"
+    ip link add dev "$dev" type vcan && ip link set dev "$dev" mtu 72 &&
+        ip link set dev "$dev" up || vcan_fail "cannot set up $dev"
 done
 EOF
     for name in "${pass_env[@]}"; do printf 'export %s=%q\n' "$name" "${!name}"; done
@@ -186,7 +196,7 @@ booted=
 while kill -0 "$vng_pid" 2>/dev/null; do
     if [ -e "$run/booted" ]; then
         booted=$((($(date +%s%N) - t0) / 1000000))
-        say "running in a VM (linux $kver, QEMU without KVM, vcan0/vcan1 up): booted in $((booted / 1000)).$((booted % 1000 / 100)) s"
+        say "running in a VM (linux $kver, QEMU without KVM, vcan0/vcan1 up, CAN FD): booted in $((booted / 1000)).$((booted % 1000 / 100)) s"
         break
     fi
     if [ $((($(date +%s%N) - t0) / 1000000000)) -ge "$timeout_s" ]; then

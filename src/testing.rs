@@ -13,7 +13,7 @@ use crate::control::BilateralGains;
 use crate::drive::cia402::startup::{CstPdoMapping, CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
 use crate::drive::mit::{MitDrive, MitFlavor, MitLimits};
-use crate::drive::{AnyDrive, DriveClock};
+use crate::drive::{AnyDrive, DriveClock, FrameKind};
 use crate::filter::Discretization;
 use crate::model::{JointParams, NominalParams, ParameterVariation};
 use crate::observer::ObserverConfig;
@@ -86,6 +86,8 @@ pub struct RigBuilder {
     pub boot_timeout_ms: u32,
     /// CiA 402: the PDOs the start-up plan installs and the codecs decode.
     pub pdo_mapping: CstPdoMapping,
+    /// MIT: the format of the axes' frames (classic, or CAN FD with or without BRS).
+    pub frame_kind: FrameKind,
 }
 
 impl RigBuilder {
@@ -117,6 +119,7 @@ impl RigBuilder {
             boot_timeout_ms: 2000,
             overrun_storm: 50,
             pdo_mapping: CstPdoMapping::Standard,
+            frame_kind: FrameKind::Classic,
         }
     }
 
@@ -249,7 +252,8 @@ impl RigBuilder {
                             MitLimits::DM_J4310,
                             0.6,
                         )
-                        .expect("valid drive codec"),
+                        .expect("valid drive codec")
+                        .with_frame_kind(self.frame_kind),
                     ),
                 };
                 (drive, self.limits)

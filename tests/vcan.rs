@@ -4,12 +4,12 @@
 //! Timing in a software-emulated VM is meaningless: these check behaviour only.
 #![cfg(feature = "vcan")]
 
-use rtobd::bus::{sdo_transfer, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
+use rtobd::bus::{sdo_transfer, BusEvent, BusSendError, CanBus, SocketCanBus, SocketCanConfig};
 use rtobd::drive::cia402::sdo::SdoRequest;
 use rtobd::drive::cia402::startup::CstPdoMapping;
 use rtobd::drive::cia402::state::PowerState;
 use rtobd::drive::cia402::NodeId;
-use rtobd::drive::{AxisStatus, DriveClock};
+use rtobd::drive::{AxisStatus, CanFrame, DriveClock, FrameKind};
 use rtobd::model::{JointParams, ParameterVariation};
 use rtobd::rt::{AxisLimits, Command, Mode, NoTelemetry};
 use rtobd::testing::{ChildProcess, Rig, RigBuilder};
@@ -177,9 +177,14 @@ fn truth_service() -> String {
 }
 
 fn bus() -> SocketCanBus {
+    open_bus(false)
+}
+
+/// vcan0 with a classic (`fd = false`) or CAN FD socket, receiving every id.
+fn open_bus(fd: bool) -> SocketCanBus {
     SocketCanBus::open(&SocketCanConfig {
         interface: IFACE.into(),
-        fd: false,
+        fd,
         receive_ids: Vec::new(),
         kernel_timestamps: false,
     })
@@ -217,8 +222,13 @@ fn vcan_rig(nodes: &[u8]) -> Rig<SocketCanBus, NoTelemetry> {
 /// the cycle, drives not yet enabled. Counts one period per SYNC (vcan-sim's clock is
 /// locked to it); limits and timeouts generous: these tests check function, not timing.
 fn vcan_rig_mapped(nodes: &[u8], mapping: CstPdoMapping) -> Rig<SocketCanBus, NoTelemetry> {
-    let mut b = RigBuilder::cia402(nodes);
+    let mut b = vcan_rig_settings(RigBuilder::cia402(nodes));
     b.pdo_mapping = mapping;
+    b.build(bus(), NoTelemetry)
+}
+
+/// The vcan suite's loop timing, watchdogs and limits on a rig builder.
+fn vcan_rig_settings(mut b: RigBuilder) -> RigBuilder {
     b.period_us = period_us();
     b.receive_fraction = 0.9;
     b.drive_clock = DriveClock::SyncLocked;
@@ -235,7 +245,7 @@ fn vcan_rig_mapped(nodes: &[u8], mapping: CstPdoMapping) -> Rig<SocketCanBus, No
         max_position_jump_rad: 100.0,
         feedback_missing_cycles: 100,
     };
-    b.build(bus(), NoTelemetry)
+    b
 }
 
 #[test]
@@ -391,6 +401,170 @@ fn cia402_compact_pdo_mapping_start_up_enable_exchange_over_vcan() {
             "node {node} statusword {sw:#06x}"
         );
     }
+}
+
+/// [`vcan_robot_toml`] with its two axes as Damiao motors 1 and 2 (reply ids 0x11, 0x12,
+/// DM-J4310 ranges, as [`RigBuilder::mit_damiao`]) on a CAN FD bus, 1 Mbit/s nominal and
+/// 5 Mbit/s data with bit-rate switch (OpenArm's), and a motor command timeout of 1 s (the
+/// emulated VM can deschedule the host's loop for longer than the default 50 ms).
+fn vcan_damiao_fd_robot() -> std::path::PathBuf {
+    let robot = vcan_robot_toml();
+    let cia = "protocol = \"cia402\"\n";
+    assert_eq!(robot.matches(cia).count(), 2, "two CiA 402 axes");
+    let mut out = String::new();
+    for (i, part) in robot.split(cia).enumerate() {
+        if i > 0 {
+            out += &format!(
+                "protocol = \"mit-damiao\"\nmit-reply-id = {:#x}\n",
+                0x10 + i
+            );
+        }
+        out += part;
+    }
+    let out = out
+        .replace(
+            "kind = \"socketcan\"\n",
+            "kind = \"socketcan\"\nfd = true\ndata-bitrate = 5_000_000\nbit-rate-switch = true\n",
+        )
+        .replace("[axis.sim]\n", "[axis.sim]\ncommand-timeout-ms = 1000\n");
+    let cfg = rtobd::config::Config::from_toml_str(&out)
+        .unwrap_or_else(|e| panic!("the Damiao FD vcan robot: {e}"));
+    assert!(cfg
+        .axes
+        .iter()
+        .all(|a| a.frame_kind == FrameKind::Fd { brs: true }));
+    let path = std::env::temp_dir().join(format!("vcan-damiao-fd-{}.toml", std::process::id()));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// Two Damiao MIT axes over CAN FD with bit-rate switch: the rig's FD socket sends each
+/// command as an FD frame with BRS (8 bytes), vcan-sim's motors answer in FD, and the
+/// host enables, holds and disables them; a second FD socket sees every frame of the
+/// exchange in FD with BRS, none classic; a classic socket refuses an FD frame.
+#[test]
+fn mit_damiao_axes_over_can_fd_with_brs() {
+    // The motors' time follows the wall clock (no SYNC in MIT mode).
+    let keys = "clock = \"wall\"\nstep-us = 1000\nrealtime-priority = 90\ncpu-affinity = [1]\n";
+    let _sim = Sim::start(keys, &vcan_damiao_fd_robot());
+    let mut sniffer = open_bus(true);
+    let mut b = vcan_rig_settings(RigBuilder::mit_damiao(&[1, 2]));
+    b.frame_kind = FrameKind::Fd { brs: true };
+    b.drive_clock = DriveClock::Wall;
+    let Rig {
+        cycle: mut c,
+        commands,
+        ..
+    } = b.build(open_bus(true), NoTelemetry);
+    // (id, length, FD, BRS) -> count, of the motors' commands (1, 2) and replies (0x11,
+    // 0x12)
+    let mut seen = std::collections::BTreeMap::<(u32, u8, bool, bool), u32>::new();
+    let mut record = |sniffer: &mut SocketCanBus| {
+        while let Ok(Some(ev)) = sniffer.receive(0) {
+            if let BusEvent::Frame(rx) = ev {
+                let f = rx.frame;
+                if [0x001, 0x002, 0x011, 0x012].contains(&f.id()) {
+                    *seen
+                        .entry((f.id(), f.len(), f.is_fd(), f.kind().brs()))
+                        .or_default() += 1;
+                }
+            }
+        }
+    };
+    c.enable_drives();
+    for _ in 0..300 {
+        c.run_once();
+        record(&mut sniffer);
+        if (0..2).all(|i| c.feedback(i).unwrap().status == AxisStatus::Enabled) {
+            break;
+        }
+    }
+    for i in 0..2 {
+        let fb = c.feedback(i).unwrap();
+        assert_eq!(
+            fb.status,
+            AxisStatus::Enabled,
+            "axis {i} enabled over CAN FD: {fb:?}, {}",
+            rtobd::rt::describe_faults(c.latch().flags())
+        );
+        // Damiao status nibble 1: enabled, reported in the FD replies.
+        assert_eq!(fb.raw_status, 1);
+    }
+    commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
+    let cycles_before = c.stats().cycles;
+    let missed_before = c.stats().missed_feedback;
+    for _ in 0..200 {
+        c.run_once();
+        record(&mut sniffer);
+    }
+    assert_eq!(c.mode(), Mode::Hold);
+    assert!(
+        !c.latch().is_faulted(),
+        "{}",
+        rtobd::rt::describe_faults(c.latch().flags())
+    );
+    let cycles = c.stats().cycles - cycles_before;
+    let fresh = cycles * 2 - (c.stats().missed_feedback - missed_before);
+    assert!(
+        fresh > cycles,
+        "most cycles got feedback: {fresh} of {}",
+        2 * cycles
+    );
+    assert!(c
+        .outputs()
+        .iter()
+        .all(|o| o.estimate.dob_nm.is_finite() && o.torque_nm.is_finite()));
+    // Every command and reply on the bus: 8 bytes, CAN FD with BRS.
+    let keys: Vec<(u32, u8, bool, bool)> = seen.keys().copied().collect();
+    assert_eq!(
+        keys,
+        [
+            (0x001, 8, true, true),
+            (0x002, 8, true, true),
+            (0x011, 8, true, true),
+            (0x012, 8, true, true)
+        ],
+        "(id, length, FD, BRS): {seen:?}"
+    );
+    let host = c.bus.stats();
+    assert_eq!(host.fd_send_refused, 0);
+    assert!(host.fd_frames_sent >= 2 * cycles, "{host:?}");
+    assert!(host.fd_frames_received >= fresh, "{host:?}");
+    assert!(sniffer.stats().fd_frames_received > 0);
+    c.safe_shutdown(1000);
+    for i in 0..2 {
+        let fb = c.feedback(i).unwrap();
+        assert_eq!(
+            (fb.status, fb.raw_status),
+            (AxisStatus::Disabled, 0),
+            "motor {i} disabled"
+        );
+    }
+    // An FD frame on a classic socket is refused and counted.
+    let mut classic = bus();
+    let fd = CanFrame::new_fd(0x7F0, &[0; 8], true).unwrap();
+    assert_eq!(classic.send(&[fd]), (0, Err(BusSendError::FdNotEnabled)));
+    assert_eq!(classic.stats().fd_send_refused, 1);
+    // An FD frame whose sender says it is error-passive (ESI) is counted as such.
+    let raw = <socketcan::CanFdSocket as socketcan::Socket>::open(IFACE).expect("raw FD socket");
+    let esi = socketcan::CanFdFrame::with_flags(
+        socketcan::StandardId::new(0x7F1).unwrap(),
+        &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12],
+        socketcan::id::FdFlags::BRS | socketcan::id::FdFlags::ESI,
+    )
+    .unwrap();
+    let mut listener = open_bus(true);
+    socketcan::Socket::write_frame(&raw, &esi).expect("write an ESI frame");
+    let deadline = rtobd::bus::monotonic_now_ns() + 2_000_000_000;
+    let got = loop {
+        match listener.receive(deadline) {
+            Ok(Some(BusEvent::Frame(rx))) if rx.frame.id() == 0x7F1 => break rx.frame,
+            Ok(Some(_)) => continue,
+            other => panic!("no ESI frame: {other:?}"),
+        }
+    };
+    assert_eq!(got.to_string(), "7F1##10102030405060708090A0B0C");
+    assert_eq!(listener.stats().fd_esi_frames, 1);
 }
 
 #[test]

@@ -87,6 +87,9 @@ pub struct DriveName {
 /// What [`SimConfig::build`] produces.
 pub struct Simulation {
     pub interface: String,
+    /// The robot's `bus.fd`: open a CAN FD socket, so that the simulated Damiao motors
+    /// receive the master's FD frames and answer them in FD.
+    pub fd: bool,
     /// One per axis, in the robot's order; `names[i]` names `drives[i]`.
     pub drives: Vec<Box<dyn SimDrive + Send>>,
     pub names: Vec<DriveName>,
@@ -193,6 +196,7 @@ impl SimConfig {
         };
         Ok(Simulation {
             interface,
+            fd: robot.bus.fd,
             drives,
             names,
             arms,
@@ -262,6 +266,7 @@ mod tests {
             .build()
             .unwrap();
         assert_eq!(sim.interface, "vcan3", "the robot's interface");
+        assert!(!sim.fd, "the robot's bus.fd");
         assert_eq!(sim.drives.len(), 2);
         let sim = SimConfig::from_toml("robot = \"robot.toml\"\ninterface = \"vcan1\"\n", &dir)
             .unwrap()

@@ -15,7 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Simulated CAN motor drives on a SocketCAN interface: CiA 402 drives in cyclic
 /// synchronous torque mode (SDO server, NMT, SYNC, PDOs, heartbeat, EMCY, power state
 /// machine, holding brake, supervision as the master configures it) and MIT-mode motors
-/// (CubeMars AK, Damiao DM), each with its own plant: DC motor, 1/80 gearbox, gravity
+/// (CubeMars AK, Damiao DM; over CAN FD when the robot's `bus.fd = true`: a Damiao motor
+/// answers an FD frame with an FD frame, BRS as the command's), each with its own plant: DC motor, 1/80 gearbox, gravity
 /// link, friction, parameter variation, encoder quantisation, disturbances, wall and
 /// operator hand.
 ///
@@ -105,13 +106,14 @@ fn main() -> anyhow::Result<()> {
     let print = cli.print;
     let Simulation {
         interface,
+        fd,
         mut drives,
         names,
         mut arms,
     } = cfg.build()?;
     let mut bus = SocketCanBus::open(&SocketCanConfig {
         interface: interface.clone(),
-        fd: false,
+        fd,
         receive_ids: Vec::new(),
         kernel_timestamps: true,
     })?;
@@ -151,9 +153,10 @@ fn main() -> anyhow::Result<()> {
     }
     // Ready (tests wait for this line): socket open, truth service up, scheduling set.
     eprintln!(
-        "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
+        "vcan-sim: {} drive(s) on {}{} ({}), tick {} us, clock {:?}",
         drives.len(),
         interface,
+        if fd { " (CAN FD)" } else { "" },
         names
             .iter()
             .map(|d| format!("{} = node {}", d.name, d.node_id))
