@@ -444,8 +444,11 @@ fn vcan_damiao_fd_robot() -> std::path::PathBuf {
 /// exchange in FD with BRS, none classic; a classic socket refuses an FD frame.
 #[test]
 fn mit_damiao_axes_over_can_fd_with_brs() {
-    // The motors' time follows the wall clock (no SYNC in MIT mode).
-    let keys = "clock = \"wall\"\nstep-us = 1000\nrealtime-priority = 90\ncpu-affinity = [1]\n";
+    // The motors' time follows the wall clock (no SYNC in MIT mode), so vcan-sim must keep
+    // up with real time in the emulated VM: RK4 substeps of 200 us (default 10 us; one per
+    // 100 us step of the motors' own loop) instead of falling behind and answering late.
+    let keys = "clock = \"wall\"\nstep-us = 1000\nsubstep-us = 200.0\nrealtime-priority = 90\n\
+                cpu-affinity = [1]\n";
     let _sim = Sim::start(keys, &vcan_damiao_fd_robot());
     let mut sniffer = open_bus(true);
     let mut b = vcan_rig_settings(RigBuilder::mit_damiao(&[1, 2]));
