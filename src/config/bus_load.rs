@@ -286,4 +286,71 @@ mod tests {
             &["bus load 120 %", "1205 worst-case bits"],
         );
     }
+
+    #[test]
+    fn damiao_axes_on_an_fd_bus_load_by_phase_and_check_config_prints_it() {
+        let damiao = |bus_extra: &str| {
+            let text = axes_toml(&[None, None], bus_extra).replace(
+                "protocol = \"cia402\"",
+                "protocol = \"mit-damiao\"\nmit-reply-id = 0x10",
+            );
+            Config::from_toml_str(&text).unwrap()
+        };
+        let c = damiao("fd = true\ndata-bitrate = 5000000\n");
+        let brs = FrameFormat::FdStandard { brs: true };
+        // Per axis command and reply, 8 bytes each, CAN FD with BRS.
+        assert_eq!(cycle_frames(&c.axes), [(brs, 8); 4]);
+        assert_eq!(
+            c.bus.frame_kind_of(ProtocolKind::Cia402Cst),
+            FrameKind::Classic
+        );
+        assert_eq!(
+            c.bus.frame_kind_of(ProtocolKind::MitCubeMars),
+            FrameKind::Classic
+        );
+        // 4 frames of 33 + 114 = 147 bits (src/bus/load.rs), 4 * 114 = 456 of them at
+        // 5 Mbit/s: 4 * 33 + 456 / 5 = 132 + 91.2 = 223.2 of 1000 bit times at 1 kHz.
+        let l = &c.bus_load;
+        assert_eq!((l.bits_per_cycle, l.data_phase_bits_per_cycle), (588, 456));
+        assert!((l.utilisation - 0.2232).abs() < 1e-12, "{l:?}");
+        let r = super::super::report(&c);
+        assert!(
+            r.contains(
+                "bus: sim can0 at 1000000 bit/s (CAN FD, data phase 5000000 bit/s with \
+                 bit-rate switch), load 22.32 % (588 of 1000 worst-case bits per cycle (456 of \
+                 them in FD data phases at the data bitrate: 223.2 nominal bit times); warn \
+                 above 80 %)"
+            ),
+            "{r}"
+        );
+        assert!(
+            r.contains("bus load by format: 0 classic frames 0 %, 4 CAN FD frames 22.32 %"),
+            "{r}"
+        );
+        // Without bit-rate switch the whole frame runs at 1 Mbit/s: 588 bits, 58.8 %.
+        let c = damiao("fd = true\ndata-bitrate = 5000000\nbit-rate-switch = false\n");
+        assert_eq!(
+            cycle_frames(&c.axes),
+            [(FrameFormat::FdStandard { brs: false }, 8); 4]
+        );
+        assert_eq!(c.bus_load.data_phase_bits_per_cycle, 0);
+        assert!((c.bus_load.utilisation - 0.588).abs() < 1e-12);
+        let r = super::super::report(&c);
+        assert!(
+            r.contains("(CAN FD without bit-rate switch), load 58.8 %"),
+            "{r}"
+        );
+        // On a classic bus the same axes send classic frames: 4 * 135 = 540 bits.
+        let c = damiao("");
+        assert_eq!(
+            cycle_frames(&c.axes),
+            [(FrameFormat::ClassicStandard, 8); 4]
+        );
+        assert_eq!(c.bus_load.bits_per_cycle, 540);
+        let r = super::super::report(&c);
+        assert!(
+            r.contains("bus load by format: 4 classic frames 54 %, 0 CAN FD frames 0 %"),
+            "{r}"
+        );
+    }
 }
