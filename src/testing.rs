@@ -13,7 +13,7 @@ use crate::control::BilateralGains;
 use crate::drive::cia402::startup::{CstPdoMapping, CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
 use crate::drive::mit::{MitDrive, MitFlavor, MitLimits};
-use crate::drive::{AnyDrive, DriveClock};
+use crate::drive::{AnyDrive, DriveClock, FrameKind};
 use crate::filter::Discretization;
 use crate::model::{JointParams, NominalParams, ParameterVariation};
 use crate::observer::ObserverConfig;
@@ -88,6 +88,8 @@ pub struct RigBuilder {
     pub pdo_mapping: CstPdoMapping,
     /// The clutch pedal's frame and bit, if any.
     pub clutch_pedal: Option<crate::control::PedalInput>,
+    /// MIT: the format of the axes' frames (classic, or CAN FD with or without BRS).
+    pub frame_kind: FrameKind,
 }
 
 impl RigBuilder {
@@ -120,6 +122,7 @@ impl RigBuilder {
             overrun_storm: 50,
             pdo_mapping: CstPdoMapping::Standard,
             clutch_pedal: None,
+            frame_kind: FrameKind::Classic,
         }
     }
 
@@ -252,7 +255,8 @@ impl RigBuilder {
                             MitLimits::DM_J4310,
                             0.6,
                         )
-                        .expect("valid drive codec"),
+                        .expect("valid drive codec")
+                        .with_frame_kind(self.frame_kind),
                     ),
                 };
                 (drive, self.limits)

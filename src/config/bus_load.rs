@@ -7,7 +7,7 @@ use super::raw::BusKind;
 use super::ConfigError;
 use crate::bus::{BusLoad, BusLoadError, FrameFormat, LoadVerdict};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
-use crate::drive::ProtocolKind;
+use crate::drive::{FrameKind, ProtocolKind};
 use crate::sim::SimBusMode;
 
 /// Frames (format, data bytes) sent or received on the bus in one cycle.
@@ -15,9 +15,14 @@ use crate::sim::SimBusMode;
 /// CiA 402: one SYNC (0 B) for the bus, per axis the PDOs of its `pdo-mapping`, each as
 /// long as its mapping: standard RPDO1 (4 B), TPDO1 (8 B), TPDO2 (4 B); compact RPDO1
 /// (4 B), TPDO1 (8 B).
-/// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao).
+/// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao), in the
+/// axis's frame format (CAN FD for a Damiao axis on an FD bus, with BRS as the bus says).
 pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     let std = FrameFormat::ClassicStandard;
+    let format_of = |a: &AxisSettings| match a.frame_kind {
+        FrameKind::Classic => std,
+        FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
+    };
     let mut frames = Vec::new();
     if axes.iter().any(|a| a.protocol == ProtocolKind::Cia402Cst) {
         frames.push((std, 0));
@@ -30,14 +35,15 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
                     .iter()
                     .map(|(_, mapping)| (std, mapping.byte_len())),
             ),
-            ProtocolKind::MitCubeMars => frames.extend([(std, 8), (std, 6)]),
-            ProtocolKind::MitDamiao => frames.extend([(std, 8), (std, 8)]),
+            ProtocolKind::MitCubeMars => frames.extend([(format_of(a), 8), (format_of(a), 6)]),
+            ProtocolKind::MitDamiao => frames.extend([(format_of(a), 8), (format_of(a), 8)]),
         }
     }
     frames
 }
 
-/// Load at the nominal bitrate; refuse above 100 %, warn above `bus.bus-load-warn`.
+/// Load at the nominal bitrate (FD data phases with BRS at `bus.data-bitrate`); refuse
+/// above 100 %, warn above `bus.bus-load-warn`.
 ///
 /// A lockstep simulation (`kind = "sim"`, `sim-mode = "lockstep"`) has no bit timing: its
 /// frames take no time, so more than a bus carries runs there (the arm experiments drive
@@ -51,12 +57,35 @@ pub fn bus_load(
 ) -> Result<BusLoad> {
     let frames = cycle_frames(axes);
     let bad = |e: BusLoadError| ConfigError::new("bus.bitrate", e.to_string());
-    let load = BusLoad::of(&frames, f64::from(bus.bitrate_bps), period_s).map_err(bad)?;
-    let what = format!(
-        "{} frames per cycle at {rate_hz} Hz on {} bit/s",
-        frames.len(),
-        bus.bitrate_bps
-    );
+    let load = BusLoad::of(
+        &frames,
+        f64::from(bus.bitrate_bps),
+        f64::from(bus.data_phase_bitrate_bps()),
+        period_s,
+    )
+    .map_err(bad)?;
+    let fd_frames = frames
+        .iter()
+        .filter(|(f, _)| matches!(f, FrameFormat::FdStandard { .. }))
+        .count();
+    let data_rate = if bus.bit_rate_switch {
+        format!(", data phase {} bit/s", bus.data_phase_bitrate_bps())
+    } else {
+        String::new()
+    };
+    let what = if fd_frames == 0 {
+        format!(
+            "{} frames per cycle at {rate_hz} Hz on {} bit/s",
+            frames.len(),
+            bus.bitrate_bps
+        )
+    } else {
+        format!(
+            "{} frames per cycle, {fd_frames} of them CAN FD, at {rate_hz} Hz on {} bit/s{data_rate}",
+            frames.len(),
+            bus.bitrate_bps
+        )
+    };
     let lockstep = bus.kind == BusKind::Sim && bus.sim_mode == SimBusMode::Lockstep;
     match load.verdict(bus.bus_load_warn_fraction) {
         Err(e) if lockstep => {
@@ -255,6 +284,73 @@ mod tests {
             &e,
             "bus.bitrate",
             &["bus load 120 %", "1205 worst-case bits"],
+        );
+    }
+
+    #[test]
+    fn damiao_axes_on_an_fd_bus_load_by_phase_and_check_config_prints_it() {
+        let damiao = |bus_extra: &str| {
+            let text = axes_toml(&[None, None], bus_extra).replace(
+                "protocol = \"cia402\"",
+                "protocol = \"mit-damiao\"\nmit-reply-id = 0x10",
+            );
+            Config::from_toml_str(&text).unwrap()
+        };
+        let c = damiao("fd = true\ndata-bitrate = 5000000\n");
+        let brs = FrameFormat::FdStandard { brs: true };
+        // Per axis command and reply, 8 bytes each, CAN FD with BRS.
+        assert_eq!(cycle_frames(&c.axes), [(brs, 8); 4]);
+        assert_eq!(
+            c.bus.frame_kind_of(ProtocolKind::Cia402Cst),
+            FrameKind::Classic
+        );
+        assert_eq!(
+            c.bus.frame_kind_of(ProtocolKind::MitCubeMars),
+            FrameKind::Classic
+        );
+        // 4 frames of 33 + 114 = 147 bits (src/bus/load.rs), 4 * 114 = 456 of them at
+        // 5 Mbit/s: 4 * 33 + 456 / 5 = 132 + 91.2 = 223.2 of 1000 bit times at 1 kHz.
+        let l = &c.bus_load;
+        assert_eq!((l.bits_per_cycle, l.data_phase_bits_per_cycle), (588, 456));
+        assert!((l.utilisation - 0.2232).abs() < 1e-12, "{l:?}");
+        let r = super::super::report(&c);
+        assert!(
+            r.contains(
+                "bus: sim can0 at 1000000 bit/s (CAN FD, data phase 5000000 bit/s with \
+                 bit-rate switch), load 22.32 % (588 of 1000 worst-case bits per cycle (456 of \
+                 them in FD data phases at the data bitrate: 223.2 nominal bit times); warn \
+                 above 80 %)"
+            ),
+            "{r}"
+        );
+        assert!(
+            r.contains("bus load by format: 0 classic frames 0 %, 4 CAN FD frames 22.32 %"),
+            "{r}"
+        );
+        // Without bit-rate switch the whole frame runs at 1 Mbit/s: 588 bits, 58.8 %.
+        let c = damiao("fd = true\ndata-bitrate = 5000000\nbit-rate-switch = false\n");
+        assert_eq!(
+            cycle_frames(&c.axes),
+            [(FrameFormat::FdStandard { brs: false }, 8); 4]
+        );
+        assert_eq!(c.bus_load.data_phase_bits_per_cycle, 0);
+        assert!((c.bus_load.utilisation - 0.588).abs() < 1e-12);
+        let r = super::super::report(&c);
+        assert!(
+            r.contains("(CAN FD without bit-rate switch), load 58.8 %"),
+            "{r}"
+        );
+        // On a classic bus the same axes send classic frames: 4 * 135 = 540 bits.
+        let c = damiao("");
+        assert_eq!(
+            cycle_frames(&c.axes),
+            [(FrameFormat::ClassicStandard, 8); 4]
+        );
+        assert_eq!(c.bus_load.bits_per_cycle, 540);
+        let r = super::super::report(&c);
+        assert!(
+            r.contains("bus load by format: 4 classic frames 54 %, 0 CAN FD frames 0 %"),
+            "{r}"
         );
     }
 }
