@@ -54,7 +54,7 @@ pub const ARM_COLUMNS: [&str; 13] = [
     "tip_valid",
 ];
 
-fn arm_values(a: &ArmEstimate) -> [f64; 13] {
+fn arm_values(a: &ArmEstimate) -> [f64; ARM_COLUMNS.len()] {
     let [fx, fy, fz] = a.force_base_n;
     let [mx, my, mz] = a.torque_base_nm;
     let [tfx, tfy, tfz] = a.force_tool_n;
@@ -104,7 +104,9 @@ impl<W: Write> CsvRecorder<W> {
             axes,
             arms,
             t0_ns: None,
-            line: String::with_capacity(64 + (axes * AXIS_COLUMNS.len() + arms * 13) * 24),
+            line: String::with_capacity(
+                64 + (axes * AXIS_COLUMNS.len() + arms * ARM_COLUMNS.len()) * 24,
+            ),
         })
     }
 

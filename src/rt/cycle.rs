@@ -819,9 +819,8 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         let clock = self.config.drive_clock;
         match ev {
             BusEvent::Frame(rx) => {
-                let now_ns = self.bus.now_ns();
                 if let Some(p) = &mut self.pedal {
-                    if p.observe(&rx.frame, now_ns) {
+                    if p.observe(&rx.frame, self.bus.now_ns()) {
                         return;
                     }
                 }

@@ -71,10 +71,6 @@ impl PedalTracker {
         }
     }
 
-    pub fn input(&self) -> PedalInput {
-        self.input
-    }
-
     /// Takes a received frame at `now_ns`; true when it was the pedal's (then it is
     /// consumed). A change of state is returned by the next [`poll`](Self::poll).
     pub fn observe(&mut self, frame: &CanFrame, now_ns: u64) -> bool {
