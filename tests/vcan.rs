@@ -248,6 +248,20 @@ fn vcan_rig_settings(mut b: RigBuilder) -> RigBuilder {
     b
 }
 
+/// Every one of the first `axes` axes reports Operation Enabled (`over` names the link in
+/// the message).
+fn assert_enabled(c: &rtobd::rt::Cycle<SocketCanBus, NoTelemetry>, axes: usize, over: &str) {
+    for i in 0..axes {
+        let fb = c.feedback(i).unwrap();
+        assert_eq!(
+            fb.status,
+            AxisStatus::Enabled,
+            "axis {i} enabled over {over}: {fb:?}, {}",
+            rtobd::rt::describe_faults(c.latch().flags())
+        );
+    }
+}
+
 /// The safe shutdown of nodes 1 and 2, each then read back over SDO: Switch On Disabled.
 fn shut_down_to_switch_on_disabled(mut c: rtobd::rt::Cycle<SocketCanBus, NoTelemetry>) {
     c.safe_shutdown(1000);
@@ -274,15 +288,7 @@ fn cia402_start_up_enable_exchange_and_shutdown_over_vcan() {
     for _ in 0..500 {
         c.run_once();
     }
-    for i in 0..2 {
-        let fb = c.feedback(i).unwrap();
-        assert_eq!(
-            fb.status,
-            AxisStatus::Enabled,
-            "axis {i} enabled over vcan: {fb:?}, {}",
-            rtobd::rt::describe_faults(c.latch().flags())
-        );
-    }
+    assert_enabled(&c, 2, "vcan");
     assert!(
         !c.latch().is_faulted(),
         "{}",
@@ -345,15 +351,7 @@ fn cia402_compact_pdo_mapping_start_up_enable_exchange_over_vcan() {
             break;
         }
     }
-    for i in 0..2 {
-        let fb = c.feedback(i).unwrap();
-        assert_eq!(
-            fb.status,
-            AxisStatus::Enabled,
-            "axis {i} enabled over vcan: {fb:?}, {}",
-            rtobd::rt::describe_faults(c.latch().flags())
-        );
-    }
+    assert_enabled(&c, 2, "vcan");
     commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
     // Every frame on the bus meanwhile, from a second socket.
     let mut sniffer = bus();
@@ -478,16 +476,10 @@ fn mit_damiao_axes_over_can_fd_with_brs() {
             break;
         }
     }
+    assert_enabled(&c, 2, "CAN FD");
     for i in 0..2 {
-        let fb = c.feedback(i).unwrap();
-        assert_eq!(
-            fb.status,
-            AxisStatus::Enabled,
-            "axis {i} enabled over CAN FD: {fb:?}, {}",
-            rtobd::rt::describe_faults(c.latch().flags())
-        );
         // Damiao status nibble 1: enabled, reported in the FD replies.
-        assert_eq!(fb.raw_status, 1);
+        assert_eq!(c.feedback(i).unwrap().raw_status, 1);
     }
     commands.send(Command::SetMode(Mode::Hold).into()).unwrap();
     let cycles_before = c.stats().cycles;
