@@ -8,7 +8,7 @@
 //! rig.run(500);
 //! ```
 
-use crate::bus::{CanBus, SimBus, SimBusMode};
+use crate::bus::{BusSet, SimBus, SimBusMode};
 use crate::control::BilateralGains;
 use crate::drive::cia402::startup::{CstPdoMapping, CstStartupConfig, HostLossReaction};
 use crate::drive::cia402::{Cia402CstDrive, NodeId};
@@ -204,11 +204,14 @@ impl RigBuilder {
 
     /// The drives brought up on `bus` (SDO start-up plan, NMT start), then the cycle
     /// around them, drives not yet enabled.
-    pub fn build<B: CanBus, T: Telemetry>(&self, mut bus: B, telemetry: T) -> Rig<B, T> {
+    pub fn build<B: BusSet, T: Telemetry>(&self, mut bus: B, telemetry: T) -> Rig<B, T> {
         if self.drives == RigDrives::Cia402 {
             for &node in &self.nodes {
-                bring_up_cia402(&mut bus, &self.startup(node), self.sdo_timeout_ns)
-                    .unwrap_or_else(|e| panic!("node {node} refused the start-up plan: {e}"));
+                let mut result = Ok(());
+                bus.with_bus(0, &mut |b| {
+                    result = bring_up_cia402(b, &self.startup(node), self.sdo_timeout_ns)
+                });
+                result.unwrap_or_else(|e| panic!("node {node} refused the start-up plan: {e}"));
             }
         }
         let period_s = self.period_us as f64 * 1e-6;
@@ -296,7 +299,7 @@ impl RigBuilder {
 }
 
 /// A cycle with its command sender and event receiver.
-pub struct Rig<B: CanBus, T: Telemetry> {
+pub struct Rig<B: BusSet, T: Telemetry> {
     pub cycle: Cycle<B, T>,
     pub commands: Sender<CommandRequest>,
     pub events: Receiver<Event>,
@@ -313,7 +316,7 @@ pub fn identify_commands(axis: usize, omega_rad_s: f64) -> [Command; 2] {
     ]
 }
 
-impl<B: CanBus, T: Telemetry> Rig<B, T> {
+impl<B: BusSet, T: Telemetry> Rig<B, T> {
     /// Run `cycles` cycles.
     pub fn run(&mut self, cycles: usize) {
         for _ in 0..cycles {

@@ -250,7 +250,7 @@ fn bus_off_latches_recovers_and_clears() {
     r.run(200);
     r.events();
     let e = rtobd::bus::decode_error_frame(0x2000_0040, &[0; 8]).unwrap();
-    r.cycle.bus.inject_error(e);
+    r.cycle.bus.inject_error(0, e);
     r.run(100);
     assert!(
         r.cycle.latch().flags() & fault::BUS_OFF != 0,
@@ -273,7 +273,7 @@ fn bus_off_latches_recovers_and_clears() {
             .any(|e| matches!(e, Event::BusOffRecoveryRequested { .. })),
         "asked again a second later"
     );
-    r.cycle.bus.recover();
+    r.cycle.bus.recover(0);
     r.run(10);
     r.send(Command::ClearFault);
     r.run(200);
@@ -363,7 +363,8 @@ fn bring_up_waits_for_a_slow_drive_to_boot_and_bounds_the_wait() {
     use rtobd::rt::bringup::{bring_up_cia402, BringupError};
     let mut b = RigBuilder::cia402(&[1]);
     b.boot_time_us = 300_000;
-    let mut bus = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
+    let mut sim = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
+    let mut bus = sim.port(0);
     // Powered on now: still initialising when the bring-up starts.
     bus.sleep_until(1_000_000);
     let t0 = bus.now_ns();
@@ -382,9 +383,9 @@ fn bring_up_waits_for_a_slow_drive_to_boot_and_bounds_the_wait() {
     );
 
     b.boot_timeout_ms = 100;
-    let mut bus = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
+    let mut sim = SimBus::new(rtobd::bus::SimBusMode::Lockstep, b.sim_drives());
     assert_eq!(
-        bring_up_cia402(&mut bus, &b.startup(1), b.sdo_timeout_ns),
+        bring_up_cia402(&mut sim.port(0), &b.startup(1), b.sdo_timeout_ns),
         Err(BringupError::NoBootUp(100))
     );
 }
@@ -444,7 +445,7 @@ impl ClutchRig {
         if self.sending && self.r.cycle.stats().cycles.is_multiple_of(10) {
             let byte = if self.pressed { 0b0000_0100 } else { 0 };
             let frame = rtobd::drive::CanFrame::new(0x18A, &[byte, 0]).unwrap();
-            self.r.cycle.bus.inject_frame(frame);
+            self.r.cycle.bus.inject_frame(0, frame);
         }
         self.r.cycle.run_once();
     }

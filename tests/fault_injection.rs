@@ -5,7 +5,7 @@
 //! flag, the safe state (every drive disabled, mode fault-stop) and how many cycles the
 //! reaction took, against the bound the configuration sets.
 
-use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
+use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, BusSet, SimBus, SimBusMode};
 use rtobd::drive::CanFrame;
 use rtobd::rt::{describe_faults, fault, Command, Mode, NoTelemetry};
 use rtobd::testing::{Rig, RigBuilder};
@@ -48,8 +48,15 @@ fn node_of(id: u32) -> u8 {
     (id & 0x7F) as u8
 }
 
-impl CanBus for FaultBus {
-    fn send(&mut self, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
+/// Wraps a single-bus [`SimBus`] (bus 0).
+impl BusSet for FaultBus {
+    fn bus_count(&self) -> usize {
+        self.inner.bus_count()
+    }
+    fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn rtobd::bus::CanBus)) {
+        self.inner.with_bus(bus, job)
+    }
+    fn send(&mut self, bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
         match self.injection {
             Injection::SendFails => (0, Err(BusSendError::BusOff)),
             Injection::InterfaceDown => (0, Err(BusSendError::InterfaceDown)),
@@ -59,14 +66,18 @@ impl CanBus for FaultBus {
                     .filter(|f| f.id() != 0x200 + u32::from(n))
                     .copied()
                     .collect();
-                let (_, r) = self.inner.send(&kept);
+                let (_, r) = self.inner.send(bus, &kept);
                 (frames.len(), r)
             }
-            _ => self.inner.send(frames),
+            _ => self.inner.send(bus, frames),
         }
     }
 
-    fn receive(&mut self, deadline_ns: u64) -> Result<Option<BusEvent>, BusReceiveError> {
+    fn receive(
+        &mut self,
+        bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError> {
         match self.injection {
             Injection::Emcy(n) => {
                 self.injection = Injection::None;
@@ -92,7 +103,7 @@ impl CanBus for FaultBus {
             _ => {}
         }
         loop {
-            match self.inner.receive(deadline_ns)? {
+            match self.inner.receive(bus, deadline_ns)? {
                 Some(BusEvent::Frame(f))
                     if self.injection == Injection::Silent(node_of(f.frame.id()))
                         || (self.injection

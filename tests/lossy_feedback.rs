@@ -6,7 +6,7 @@
 #[path = "common/sim_cycle.rs"]
 mod sim_cycle;
 
-use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
+use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, BusSet, SimBus, SimBusMode};
 use rtobd::daemon::setup::sim_drives;
 use rtobd::drive::{CanFrame, DriveClock};
 use rtobd::rt::describe_faults;
@@ -46,8 +46,15 @@ impl LossyBus {
     }
 }
 
-impl CanBus for LossyBus {
-    fn send(&mut self, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
+/// Wraps a single-bus [`SimBus`] (bus 0).
+impl BusSet for LossyBus {
+    fn bus_count(&self) -> usize {
+        self.inner.bus_count()
+    }
+    fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn rtobd::bus::CanBus)) {
+        self.inner.with_bus(bus, job)
+    }
+    fn send(&mut self, bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
         // A stall ends just after the host's SYNC went out: what the drives sent during
         // it arrives inside the new SYNC's receive window, ahead of the answer to it.
         if self.stalled_cycles == 0
@@ -57,14 +64,18 @@ impl CanBus for LossyBus {
             self.stall_held.reverse();
             self.release.append(&mut self.stall_held);
         }
-        self.inner.send(frames)
+        self.inner.send(bus, frames)
     }
-    fn receive(&mut self, deadline_ns: u64) -> Result<Option<BusEvent>, BusReceiveError> {
+    fn receive(
+        &mut self,
+        bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError> {
         if let Some(e) = self.release.pop() {
             return Ok(Some(e));
         }
         loop {
-            match self.inner.receive(deadline_ns)? {
+            match self.inner.receive(bus, deadline_ns)? {
                 // Received frames are stamped by the host's clock.
                 Some(BusEvent::Frame(mut f)) => {
                     f.timestamp_ns += self.host_ahead_ns;

@@ -4,7 +4,7 @@
 //! stall reads as one period's: a velocity the joints never had (−37 rad/s for a true
 //! −1.6 was measured on the daemon before the fix, docs/reliability.md).
 
-use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, CanBus, SimBus, SimBusMode};
+use rtobd::bus::{BusEvent, BusReceiveError, BusSendError, BusSet, SimBus, SimBusMode};
 use rtobd::drive::CanFrame;
 use rtobd::rt::NoTelemetry;
 use rtobd::testing::RigBuilder;
@@ -19,17 +19,28 @@ struct StallBus {
     armed: bool,
 }
 
-impl CanBus for StallBus {
-    fn send(&mut self, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
-        self.inner.send(frames)
+/// Wraps a single-bus [`SimBus`] (bus 0).
+impl BusSet for StallBus {
+    fn bus_count(&self) -> usize {
+        self.inner.bus_count()
     }
-    fn receive(&mut self, deadline_ns: u64) -> Result<Option<BusEvent>, BusReceiveError> {
+    fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn rtobd::bus::CanBus)) {
+        self.inner.with_bus(bus, job)
+    }
+    fn send(&mut self, bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
+        self.inner.send(bus, frames)
+    }
+    fn receive(
+        &mut self,
+        bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError> {
         if self.armed {
             self.armed = false;
             let t = self.inner.now_ns() + self.stall_ns;
             self.inner.sleep_until(t);
         }
-        self.inner.receive(deadline_ns)
+        self.inner.receive(bus, deadline_ns)
     }
     fn now_ns(&self) -> u64 {
         self.inner.now_ns()

@@ -14,6 +14,9 @@ pub const MAX_AXES: usize = 64;
 /// estimate sample carries one tip wrench per arm.
 pub const MAX_ARMS: usize = 8;
 
+/// The most CAN buses one daemon serves in its cycle (a console: one or two per arm).
+pub const MAX_BUSES: usize = 8;
+
 const _: () = assert!(
     MAX_AXES <= u64::BITS as usize,
     "the faulted-axis mask is a u64"

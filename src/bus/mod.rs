@@ -1,8 +1,15 @@
-//! CAN bus access (I/O): the [`CanBus`] trait, SocketCAN, and an in-process simulated bus.
+//! CAN bus access (I/O): the [`CanBus`] trait (one bus), the [`BusSet`] trait (the
+//! buses one cycle serves), SocketCAN, and an in-process simulated bus.
 //!
-//! The bus is also the cycle's time source: on real hardware that is CLOCK_MONOTONIC; on
-//! the simulated bus in lockstep mode it is simulated time, which advances only when the
-//! cycle sleeps. The real-time loop therefore runs unchanged against either.
+//! The buses are also the cycle's time source: on real hardware that is CLOCK_MONOTONIC;
+//! on the simulated bus in lockstep mode it is simulated time, which advances only when
+//! the cycle sleeps. The real-time loop therefore runs unchanged against either.
+//!
+//! One thread serves every bus (docs/can.md, "Several buses"): the cycle sends on each
+//! in turn and then reads each in turn against one absolute deadline. The kernel queues
+//! (and timestamps) one bus's frames while another is read, so the exchange ends when
+//! the slowest bus has answered, as it would with `poll` over all sockets or a reader
+//! thread per bus, without their wake-ups and hand-offs.
 
 mod clock;
 mod error_frame;
@@ -21,10 +28,11 @@ pub use load::{
     FrameFormat, LoadVerdict,
 };
 pub use sdo_client::{run_sdo_plan, sdo_transfer, SdoTransferError};
-pub use sim::{SimBus, SimBusMode};
+pub use sim::{SimBus, SimBusMode, SimPort};
 pub use socketcan::{restart_interface, SocketCanBus, SocketCanConfig, SocketCanStats};
 
 use crate::drive::CanFrame;
+pub use rtobd_core::wire::MAX_BUSES;
 
 /// A received frame with its receive time on the bus clock, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,4 +97,85 @@ pub trait CanBus {
 
     /// Sleep until `t_ns` on the bus clock (absolute; returns at once if it has passed).
     fn sleep_until(&mut self, t_ns: u64);
+}
+
+/// The CAN buses one real-time cycle serves, numbered `0..bus_count()`, on one clock.
+/// Real-time safe in every implementation, as [`CanBus`]. Frames on different buses
+/// never meet: the same CAN id on two buses is two different nodes.
+pub trait BusSet {
+    /// How many buses (at least 1, at most [`MAX_BUSES`]).
+    fn bus_count(&self) -> usize;
+
+    /// Send frames on bus `bus` in order; as [`CanBus::send`].
+    fn send(&mut self, bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>);
+
+    /// Next frame or error frame of bus `bus`, waiting at most until `deadline_ns`; as
+    /// [`CanBus::receive`]. Frames of the other buses queue meanwhile.
+    fn receive(
+        &mut self,
+        bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError>;
+
+    /// The common clock, ns.
+    fn now_ns(&self) -> u64;
+
+    /// Sleep until `t_ns` on the common clock (absolute).
+    fn sleep_until(&mut self, t_ns: u64);
+
+    /// Run `job` with bus `bus` as a single [`CanBus`] (configuration time: SDO bring-up).
+    fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn CanBus));
+}
+
+/// One bus is a set of one.
+impl BusSet for SocketCanBus {
+    fn bus_count(&self) -> usize {
+        1
+    }
+    fn send(&mut self, _bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
+        CanBus::send(self, frames)
+    }
+    fn receive(
+        &mut self,
+        _bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError> {
+        CanBus::receive(self, deadline_ns)
+    }
+    fn now_ns(&self) -> u64 {
+        CanBus::now_ns(self)
+    }
+    fn sleep_until(&mut self, t_ns: u64) {
+        CanBus::sleep_until(self, t_ns)
+    }
+    fn with_bus(&mut self, _bus: usize, job: &mut dyn FnMut(&mut dyn CanBus)) {
+        job(self)
+    }
+}
+
+/// Several real buses: bus `k` is element `k`; the clock is the first bus's (every
+/// SocketCAN bus reads CLOCK_MONOTONIC).
+impl BusSet for Vec<SocketCanBus> {
+    fn bus_count(&self) -> usize {
+        self.len()
+    }
+    fn send(&mut self, bus: usize, frames: &[CanFrame]) -> (usize, Result<(), BusSendError>) {
+        CanBus::send(&mut self[bus], frames)
+    }
+    fn receive(
+        &mut self,
+        bus: usize,
+        deadline_ns: u64,
+    ) -> Result<Option<BusEvent>, BusReceiveError> {
+        CanBus::receive(&mut self[bus], deadline_ns)
+    }
+    fn now_ns(&self) -> u64 {
+        CanBus::now_ns(&self[0])
+    }
+    fn sleep_until(&mut self, t_ns: u64) {
+        CanBus::sleep_until(&mut self[0], t_ns)
+    }
+    fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn CanBus)) {
+        job(&mut self[bus])
+    }
 }

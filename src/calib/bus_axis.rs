@@ -8,7 +8,7 @@
 //! stopped and disabled on every exit, including drop.
 
 use super::{CalibAxis, CalibError};
-use crate::bus::CanBus;
+use crate::bus::BusSet;
 use crate::model::NominalParams;
 use crate::observer::{JointEstimate, RtobModel};
 use crate::rt::{
@@ -20,7 +20,7 @@ use crossbeam_channel::{Receiver, Sender};
 const SHUTDOWN_CYCLES: u32 = 2000;
 
 /// One axis of a running cycle, commanded cycle by cycle.
-pub struct CycleCalibAxis<B: CanBus, T: Telemetry> {
+pub struct CycleCalibAxis<B: BusSet, T: Telemetry> {
     cycle: Cycle<B, T>,
     commands: Sender<CommandRequest>,
     events: Receiver<Event>,
@@ -32,7 +32,7 @@ pub struct CycleCalibAxis<B: CanBus, T: Telemetry> {
     shut_down: bool,
 }
 
-impl<B: CanBus, T: Telemetry> CycleCalibAxis<B, T> {
+impl<B: BusSet, T: Telemetry> CycleCalibAxis<B, T> {
     /// `cycle` was built with the receiving end of `commands` and the sending end of
     /// `events`; `spec` and `gear_ratio` describe axis `axis`. Nothing is powered yet.
     pub fn new(
@@ -116,7 +116,7 @@ impl<B: CanBus, T: Telemetry> CycleCalibAxis<B, T> {
     }
 }
 
-impl<B: CanBus, T: Telemetry> CalibAxis for CycleCalibAxis<B, T> {
+impl<B: BusSet, T: Telemetry> CalibAxis for CycleCalibAxis<B, T> {
     fn step(
         &mut self,
         accel_ref_rad_s2: Option<f64>,
@@ -163,7 +163,7 @@ impl<B: CanBus, T: Telemetry> CalibAxis for CycleCalibAxis<B, T> {
     }
 }
 
-impl<B: CanBus, T: Telemetry> Drop for CycleCalibAxis<B, T> {
+impl<B: BusSet, T: Telemetry> Drop for CycleCalibAxis<B, T> {
     fn drop(&mut self) {
         self.shut_down();
     }

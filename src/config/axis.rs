@@ -23,6 +23,8 @@ pub use crate::rt::AxisLimits;
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisSettings {
     pub name: String,
+    /// The bus the axis is on (index into [`super::BusSettings::interfaces`]).
+    pub bus: usize,
     pub protocol: ProtocolKind,
     /// CANopen node id or MIT motor id, 1..=127.
     pub node_id: u8,
@@ -35,7 +37,7 @@ pub struct AxisSettings {
     pub pdo_mapping: CstPdoMapping,
     /// The format of the axis's frames: CAN FD (with the bus's `bit-rate-switch`) for a
     /// Damiao axis on a `bus.fd = true` bus, classic otherwise
-    /// ([`super::BusSettings::frame_kind_of`]).
+    /// ([`super::BusInterface::frame_kind_of`]).
     pub frame_kind: FrameKind,
     /// Encoder increments per motor revolution.
     pub increments_per_rev: u32,
@@ -224,6 +226,7 @@ pub fn axis(
         mit_reply_id,
         mit_limits,
         pdo_mapping,
+        bus: 0,
         frame_kind: FrameKind::Classic,
         increments_per_rev,
         gearbox,

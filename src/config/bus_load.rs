@@ -1,8 +1,8 @@
 //! Bus load of one cycle's frames, and the CAN-id checks that keep axes apart.
 
 use super::axis::AxisSettings;
+use super::bus::BusSettings;
 use super::check::{num, Result};
-use super::daemon::BusSettings;
 use super::raw::BusKind;
 use super::ConfigError;
 use crate::bus::{BusLoad, BusLoadError, FrameFormat, LoadVerdict};
@@ -42,21 +42,25 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     frames
 }
 
-/// Load at the nominal bitrate (FD data phases with BRS at `bus.data-bitrate`); refuse
-/// above 100 %, warn above `bus.bus-load-warn`.
+/// Load of bus `index`'s axes (of `axes`, every axis) at its nominal bitrate (FD data
+/// phases with BRS at its `data-bitrate`); refuse above 100 %, warn above its
+/// `bus-load-warn`.
 ///
 /// A lockstep simulation (`kind = "sim"`, `sim-mode = "lockstep"`) has no bit timing: its
 /// frames take no time, so more than a bus carries runs there (the arm experiments drive
 /// 14 CiA 402 axes at 1 kHz); it is a warning, saying that a real bus would refuse it.
 pub fn bus_load(
-    bus: &BusSettings,
+    buses: &BusSettings,
+    index: usize,
     axes: &[AxisSettings],
     period_s: f64,
     rate_hz: u32,
     warnings: &mut Vec<String>,
 ) -> Result<BusLoad> {
-    let frames = cycle_frames(axes);
-    let bad = |e: BusLoadError| ConfigError::new("bus.bitrate", e.to_string());
+    let bus = &buses.interfaces[index];
+    let axes: Vec<AxisSettings> = axes.iter().filter(|a| a.bus == index).cloned().collect();
+    let frames = cycle_frames(&axes);
+    let bad = |e: BusLoadError| ConfigError::new(bus.path("bitrate"), e.to_string());
     let load = BusLoad::of(
         &frames,
         f64::from(bus.bitrate_bps),
@@ -86,28 +90,34 @@ pub fn bus_load(
             bus.bitrate_bps
         )
     };
-    let lockstep = bus.kind == BusKind::Sim && bus.sim_mode == SimBusMode::Lockstep;
+    let lockstep = buses.kind == BusKind::Sim && buses.sim_mode == SimBusMode::Lockstep;
+    let on = if buses.interfaces.len() > 1 {
+        format!(" on bus {:?}", bus.name)
+    } else {
+        String::new()
+    };
     match load.verdict(bus.bus_load_warn_fraction) {
         Err(e) if lockstep => {
             warnings.push(format!(
-                "{e} ({what}, {} axes): runs only because the lockstep simulation's frames \
+                "{e} ({what}, {} axes{on}): runs only because the lockstep simulation's frames \
                  take no time; a real bus, paced or realtime simulation refuses it",
                 axes.len()
             ));
             Ok(load)
         }
         Err(e) => Err(ConfigError::new(
-            "bus.bitrate",
-            format!("{e} ({what}, {} axes)", axes.len()),
+            bus.path("bitrate"),
+            format!("{e} ({what}, {} axes{on})", axes.len()),
         )),
         Ok(LoadVerdict::High {
             utilisation,
             threshold,
         }) => {
             warnings.push(format!(
-                "bus load {} % is above bus.bus-load-warn = {} % ({what}): retries and \
+                "bus load {} %{on} is above {} = {} % ({what}): retries and \
                  arbitration delays may miss the receive deadline",
                 num(utilisation * 100.0),
+                bus.path("bus-load-warn"),
                 num(threshold * 100.0)
             ));
             Ok(load)
@@ -129,11 +139,15 @@ pub fn rx_ids(a: &AxisSettings) -> Vec<u16> {
     }
 }
 
-/// Node ids unique on the bus; an MIT reply id must not be a CiA 402 id; Damiao motors
-/// sharing a reply id need distinct low nibbles (their replies carry only that).
+/// Node ids unique on each bus; an MIT reply id must not be a CiA 402 id of its bus;
+/// Damiao motors sharing a reply id need distinct low nibbles (their replies carry only
+/// that). Axes on different buses never meet: the same ids are fine there.
 pub fn check_ids(axes: &[AxisSettings]) -> Result<()> {
     for (i, a) in axes.iter().enumerate() {
         for (j, b) in axes[..i].iter().enumerate() {
+            if a.bus != b.bus {
+                continue;
+            }
             let path = format!("axis[{i}].node-id");
             if a.node_id == b.node_id {
                 return Err(ConfigError::new(
@@ -252,8 +266,8 @@ mod tests {
             frames.extend([(std, 4), (std, 8)]);
         }
         assert_eq!(cycle_frames(&c.axes), frames);
-        assert_eq!(c.bus_load.bits_per_cycle, 975);
-        assert!((c.bus_load.utilisation - 0.975).abs() < 1e-12);
+        assert_eq!(c.bus_load[0].bits_per_cycle, 975);
+        assert!((c.bus_load[0].utilisation - 0.975).abs() < 1e-12);
         assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
         assert!(
             c.warnings[0].starts_with("bus load 97.5 % is above bus.bus-load-warn = 80 %"),
@@ -301,16 +315,16 @@ mod tests {
         // Per axis command and reply, 8 bytes each, CAN FD with BRS.
         assert_eq!(cycle_frames(&c.axes), [(brs, 8); 4]);
         assert_eq!(
-            c.bus.frame_kind_of(ProtocolKind::Cia402Cst),
+            c.bus.interfaces[0].frame_kind_of(ProtocolKind::Cia402Cst),
             FrameKind::Classic
         );
         assert_eq!(
-            c.bus.frame_kind_of(ProtocolKind::MitCubeMars),
+            c.bus.interfaces[0].frame_kind_of(ProtocolKind::MitCubeMars),
             FrameKind::Classic
         );
         // 4 frames of 33 + 114 = 147 bits (src/bus/load.rs), 4 * 114 = 456 of them at
         // 5 Mbit/s: 4 * 33 + 456 / 5 = 132 + 91.2 = 223.2 of 1000 bit times at 1 kHz.
-        let l = &c.bus_load;
+        let l = &c.bus_load[0];
         assert_eq!((l.bits_per_cycle, l.data_phase_bits_per_cycle), (588, 456));
         assert!((l.utilisation - 0.2232).abs() < 1e-12, "{l:?}");
         let r = super::super::report(&c);
@@ -333,8 +347,8 @@ mod tests {
             cycle_frames(&c.axes),
             [(FrameFormat::FdStandard { brs: false }, 8); 4]
         );
-        assert_eq!(c.bus_load.data_phase_bits_per_cycle, 0);
-        assert!((c.bus_load.utilisation - 0.588).abs() < 1e-12);
+        assert_eq!(c.bus_load[0].data_phase_bits_per_cycle, 0);
+        assert!((c.bus_load[0].utilisation - 0.588).abs() < 1e-12);
         let r = super::super::report(&c);
         assert!(
             r.contains("(CAN FD without bit-rate switch), load 58.8 %"),
@@ -346,7 +360,7 @@ mod tests {
             cycle_frames(&c.axes),
             [(FrameFormat::ClassicStandard, 8); 4]
         );
-        assert_eq!(c.bus_load.bits_per_cycle, 540);
+        assert_eq!(c.bus_load[0].bits_per_cycle, 540);
         let r = super::super::report(&c);
         assert!(
             r.contains("bus load by format: 4 classic frames 54 %, 0 CAN FD frames 0 %"),

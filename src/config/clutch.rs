@@ -1,6 +1,7 @@
 //! `[clutch]`: the clutch pedal as one bit of a CAN frame (`pedal = { ... }`).
 
 use super::axis::AxisSettings;
+use super::bus::BusSettings;
 use super::check::{int, join, real, required, Result};
 use super::raw::RawClutch;
 use super::ConfigError;
@@ -12,15 +13,22 @@ use std::ops::Bound;
 pub struct ClutchSettings {
     /// The pedal's frame and bit; None: the clutch only through `rtobctl clutch`.
     pub pedal: Option<PedalInput>,
+    /// The bus its frames come on (`pedal.bus`; the only bus when left out).
+    pub pedal_bus: usize,
 }
 
 /// `[clutch]` of a configuration whose axes are `axes`: the pedal's id must not be one a
-/// drive answers on (its frames would be taken for the drive's).
-pub fn clutch(raw: &RawClutch, axes: &[AxisSettings]) -> Result<ClutchSettings> {
+/// drive on its bus answers on (its frames would be taken for the drive's).
+pub fn clutch(
+    raw: &RawClutch,
+    buses: &BusSettings,
+    axes: &[AxisSettings],
+) -> Result<ClutchSettings> {
     let Some(p) = &raw.pedal else {
         return Ok(ClutchSettings::default());
     };
     let k = |key: &str| join("clutch.pedal", key);
+    let pedal_bus = buses.resolve(&k("bus"), p.bus.as_deref())?;
     let can_id = int(
         &k("can-id"),
         required(
@@ -73,7 +81,7 @@ pub fn clutch(raw: &RawClutch, axes: &[AxisSettings]) -> Result<ClutchSettings> 
         "ms",
         "give the longest accepted gap between two pedal frames (a pedal silent for seconds is broken)",
     )?;
-    for (i, a) in axes.iter().enumerate() {
+    for (i, a) in axes.iter().enumerate().filter(|(_, a)| a.bus == pedal_bus) {
         if super::bus_load::rx_ids(a).contains(&can_id) {
             return Err(ConfigError::new(
                 k("can-id"),
@@ -93,5 +101,6 @@ pub fn clutch(raw: &RawClutch, axes: &[AxisSettings]) -> Result<ClutchSettings> 
             pressed_when_set: pressed_when == 1,
             timeout_ns: (timeout_ms * 1e6).round() as u64,
         }),
+        pedal_bus,
     })
 }

@@ -186,26 +186,36 @@ impl AxisSettings {
 }
 
 impl Config {
-    /// How to open the SocketCAN interface, with a receive filter of every id the axes'
-    /// drives answer on and the clutch pedal's; None for the simulated bus.
-    pub fn socketcan_config(&self) -> Option<SocketCanConfig> {
+    /// How to open each SocketCAN interface (in bus order), with a receive filter of
+    /// every id its axes' drives answer on and, on its bus, the clutch pedal's; empty for
+    /// simulated buses.
+    pub fn socketcan_configs(&self) -> Vec<SocketCanConfig> {
         if self.bus.kind != BusKind::Socketcan {
-            return None;
+            return Vec::new();
         }
-        let mut receive_ids: Vec<u32> = self
-            .axes
+        self.bus
+            .interfaces
             .iter()
-            .flat_map(super::bus_load::rx_ids)
-            .chain(self.clutch.pedal.map(|p| p.can_id))
-            .map(u32::from)
-            .collect();
-        receive_ids.sort_unstable();
-        receive_ids.dedup();
-        Some(SocketCanConfig {
-            interface: self.bus.interface.clone(),
-            fd: self.bus.fd,
-            receive_ids,
-            kernel_timestamps: false,
-        })
+            .enumerate()
+            .map(|(k, b)| {
+                let pedal = self.clutch.pedal.filter(|_| self.clutch.pedal_bus == k);
+                let mut receive_ids: Vec<u32> = self
+                    .axes
+                    .iter()
+                    .filter(|a| a.bus == k)
+                    .flat_map(super::bus_load::rx_ids)
+                    .chain(pedal.map(|p| p.can_id))
+                    .map(u32::from)
+                    .collect();
+                receive_ids.sort_unstable();
+                receive_ids.dedup();
+                SocketCanConfig {
+                    interface: b.interface.clone(),
+                    fd: b.fd,
+                    receive_ids,
+                    kernel_timestamps: false,
+                }
+            })
+            .collect()
     }
 }

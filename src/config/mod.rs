@@ -14,6 +14,7 @@
 
 mod arm;
 mod axis;
+mod bus;
 mod bus_load;
 mod calibration;
 mod check;
@@ -39,6 +40,8 @@ mod tests_arm;
 #[cfg(test)]
 mod tests_axis;
 #[cfg(test)]
+mod tests_buses;
+#[cfg(test)]
 mod tests_sections;
 #[cfg(test)]
 mod tests_shipped;
@@ -47,9 +50,10 @@ mod tests_support;
 
 pub use arm::{ArmJointSettings, ArmSettings, LoadedArm, DEFAULT_ARM_GRAVITY_M_S2};
 pub use axis::{AxisLimits, AxisSettings, MAX_AXES};
+pub use bus::{BusInterface, BusSettings};
 pub use bus_load::cycle_frames;
 pub use clutch::ClutchSettings;
-pub use daemon::{BusSettings, DaemonSettings, ALLOWED_LOOP_RATES_HZ};
+pub use daemon::{DaemonSettings, ALLOWED_LOOP_RATES_HZ};
 pub use error::ConfigError;
 pub use lookup::{default_search_paths, find_config};
 pub use model::IdentifiedModel;
@@ -100,8 +104,8 @@ pub struct Config {
     pub arms: Vec<ArmSettings>,
     /// `[clutch]`: the clutch pedal, if any.
     pub clutch: ClutchSettings,
-    /// Worst-case load of one cycle's frames at the nominal bitrate.
-    pub bus_load: BusLoad,
+    /// Worst-case load of one cycle's frames at the nominal bitrate, per bus.
+    pub bus_load: Vec<BusLoad>,
     /// Legal but doubtful settings, one sentence each (printed at start-up).
     pub warnings: Vec<String>,
 }
@@ -152,7 +156,7 @@ impl Config {
     pub fn from_raw(raw: &RawConfig) -> Result<Self, ConfigError> {
         let mut warnings = Vec::new();
         let daemon = daemon::daemon(&raw.daemon)?;
-        let bus = daemon::bus(&raw.bus)?;
+        let bus = bus::bus(&raw.bus)?;
         if bus.kind == BusKind::Socketcan && bus.drive_clock == crate::drive::DriveClock::SyncLocked
         {
             warnings.push(
@@ -176,8 +180,10 @@ impl Config {
         }
         let mut axes: Vec<AxisSettings> = Vec::with_capacity(raw.axis.len());
         for (i, a) in raw.axis.iter().enumerate() {
+            let bus_index = bus.resolve(&format!("axis[{i}].bus"), a.bus.as_deref())?;
             let mut a = axis::axis(i, a, period_s, &safety, &mut warnings)?;
-            a.frame_kind = bus.frame_kind_of(a.protocol);
+            a.bus = bus_index;
+            a.frame_kind = bus.interfaces[bus_index].frame_kind_of(a.protocol);
             if let Some(j) = axes.iter().position(|b| b.name == a.name) {
                 return Err(ConfigError::new(
                     format!("axis[{i}].name"),
@@ -199,8 +205,11 @@ impl Config {
             axes.push(a);
         }
         bus_load::check_ids(&axes)?;
-        let bus_load =
-            bus_load::bus_load(&bus, &axes, period_s, daemon.loop_rate_hz, &mut warnings)?;
+        let bus_load = (0..bus.interfaces.len())
+            .map(|k| {
+                bus_load::bus_load(&bus, k, &axes, period_s, daemon.loop_rate_hz, &mut warnings)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let mut taken = vec![None; axes.len()];
         let mut pairs: Vec<PairSettings> = Vec::with_capacity(raw.pair.len());
         for (i, p) in raw.pair.iter().enumerate() {
@@ -248,7 +257,7 @@ impl Config {
                 "\"bilateral\" needs at least one [[pair]]; add a pair or start in \"idle\" or \"hold\"",
             ));
         }
-        let clutch = clutch::clutch(&raw.clutch, &axes)?;
+        let clutch = clutch::clutch(&raw.clutch, &bus, &axes)?;
         if clutch.pedal.is_some() && pairs.is_empty() {
             warnings.push(
                 "[clutch] pedal is set but there is no [[pair]]: the clutch only acts on pairs"

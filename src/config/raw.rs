@@ -14,7 +14,7 @@ use std::path::PathBuf;
 #[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
 pub struct RawConfig {
     pub daemon: RawDaemon,
-    pub bus: RawBus,
+    pub bus: RawBuses,
     pub safety: RawSafety,
     pub ipc: RawIpc,
     pub axis: Vec<RawAxis>,
@@ -34,6 +34,7 @@ pub struct RawClutch {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
 pub struct RawPedal {
+    pub bus: Option<String>,
     pub can_id: Option<i64>,
     pub byte: Option<i64>,
     pub bit: Option<i64>,
@@ -68,10 +69,11 @@ pub enum StartMode {
     Bilateral,
 }
 
-/// `[bus]`.
+/// One `[bus]` table or `[[bus]]` entry.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
 pub struct RawBus {
+    pub name: Option<String>,
     pub kind: Option<BusKind>,
     pub interface: Option<String>,
     pub bitrate: Option<i64>,
@@ -83,6 +85,42 @@ pub struct RawBus {
     pub sdo_timeout_ms: Option<i64>,
     pub boot_timeout_ms: Option<i64>,
     pub drive_clock: Option<RawDriveClock>,
+}
+
+/// `[bus]` (one bus) or `[[bus]]` (several).
+#[derive(Debug, Clone)]
+pub enum RawBuses {
+    One(RawBus),
+    Many(Vec<RawBus>),
+}
+
+impl Default for RawBuses {
+    fn default() -> Self {
+        Self::One(RawBus::default())
+    }
+}
+
+/// A table is one bus, an array of tables several; each is read as [`RawBus`], so its
+/// errors keep their keys and spans.
+impl<'de> Deserialize<'de> for RawBuses {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = RawBuses;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a [bus] table or a [[bus]] list")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<RawBuses, A::Error> {
+                RawBus::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(RawBuses::One)
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<RawBuses, A::Error> {
+                Vec::<RawBus>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))
+                    .map(RawBuses::Many)
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 /// `bus.drive-clock` (maps to `drive::DriveClock`).
@@ -153,6 +191,7 @@ pub struct RawIpc {
 #[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
 pub struct RawAxis {
     pub name: Option<String>,
+    pub bus: Option<String>,
     pub protocol: Option<Protocol>,
     pub node_id: Option<i64>,
     pub mit_reply_id: Option<i64>,

@@ -50,55 +50,70 @@ pub fn report(c: &Config) -> String {
         BusKind::Sim => "sim",
         BusKind::Socketcan => "socketcan",
     };
-    let l = &c.bus_load;
-    let fd = match (c.bus.fd, c.bus.bit_rate_switch) {
-        (false, _) => String::new(),
-        (true, true) => format!(
-            " (CAN FD, data phase {} bit/s with bit-rate switch)",
-            c.bus.data_phase_bitrate_bps()
-        ),
-        (true, false) => " (CAN FD without bit-rate switch)".to_owned(),
-    };
-    let _ = writeln!(
-        out,
-        "bus: {kind} {} at {} bit/s{fd}, load {} % ({} of {} worst-case bits per cycle{}; warn above {} %)",
-        c.bus.interface,
-        c.bus.bitrate_bps,
-        num(l.utilisation * 100.0),
-        l.bits_per_cycle,
-        num(l.capacity_bits_per_cycle),
-        l.fd_description(),
-        num(c.bus.bus_load_warn_fraction * 100.0)
-    );
-    // The load's two shares: classic frames and CAN FD frames.
-    let (fd_frames, classic): (Vec<_>, Vec<_>) = super::cycle_frames(&c.axes)
-        .into_iter()
-        .partition(|(f, _)| matches!(f, FrameFormat::FdStandard { .. }));
-    let share = |frames: &[(FrameFormat, u8)]| {
-        BusLoad::of(
-            frames,
-            f64::from(c.bus.bitrate_bps),
-            f64::from(c.bus.data_phase_bitrate_bps()),
-            d.period_s(),
-        )
-        .map_or_else(
-            |_| "?".to_owned(),
-            |l| format!("{} %", num(l.utilisation * 100.0)),
-        )
-    };
-    let _ = writeln!(
-        out,
-        "bus load by format: {} classic frames {}, {} CAN FD frames {}",
-        classic.len(),
-        share(&classic),
-        fd_frames.len(),
-        share(&fd_frames)
-    );
-    for (i, a) in c.axes.iter().enumerate() {
-        let o = &a.observer;
+    for (k, (bus, l)) in c.bus.interfaces.iter().zip(&c.bus_load).enumerate() {
+        let fd = match (bus.fd, bus.bit_rate_switch) {
+            (false, _) => String::new(),
+            (true, true) => format!(
+                " (CAN FD, data phase {} bit/s with bit-rate switch)",
+                bus.data_phase_bitrate_bps()
+            ),
+            (true, false) => " (CAN FD without bit-rate switch)".to_owned(),
+        };
+        let axes: Vec<_> = c.axes.iter().filter(|a| a.bus == k).cloned().collect();
+        let (label, count) = if c.bus.interfaces.len() > 1 {
+            (
+                format!("bus[{k}] {:?}", bus.name),
+                format!(", {} axes", axes.len()),
+            )
+        } else {
+            ("bus".to_owned(), String::new())
+        };
         let _ = writeln!(
             out,
-            "axis[{i}] {:?}: {} node {}, r = {}, rated {} N*m at the motor, J_n {} kg*m^2, K_tn {} N*m/A ({:?})",
+            "{label}: {kind} {} at {} bit/s{fd}{count}, load {} % ({} of {} worst-case bits per cycle{}; warn above {} %)",
+            bus.interface,
+            bus.bitrate_bps,
+            num(l.utilisation * 100.0),
+            l.bits_per_cycle,
+            num(l.capacity_bits_per_cycle),
+            l.fd_description(),
+            num(bus.bus_load_warn_fraction * 100.0)
+        );
+        // The load's two shares: classic frames and CAN FD frames.
+        let (fd_frames, classic): (Vec<_>, Vec<_>) = super::cycle_frames(&axes)
+            .into_iter()
+            .partition(|(f, _)| matches!(f, FrameFormat::FdStandard { .. }));
+        let share = |frames: &[(FrameFormat, u8)]| {
+            BusLoad::of(
+                frames,
+                f64::from(bus.bitrate_bps),
+                f64::from(bus.data_phase_bitrate_bps()),
+                d.period_s(),
+            )
+            .map_or_else(
+                |_| "?".to_owned(),
+                |l| format!("{} %", num(l.utilisation * 100.0)),
+            )
+        };
+        let _ = writeln!(
+            out,
+            "{label} load by format: {} classic frames {}, {} CAN FD frames {}",
+            classic.len(),
+            share(&classic),
+            fd_frames.len(),
+            share(&fd_frames)
+        );
+    }
+    for (i, a) in c.axes.iter().enumerate() {
+        let o = &a.observer;
+        let on = if c.bus.interfaces.len() > 1 {
+            format!(" on bus {:?}", c.bus.interfaces[a.bus].name)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "axis[{i}] {:?}: {} node {}{on}, r = {}, rated {} N*m at the motor, J_n {} kg*m^2, K_tn {} N*m/A ({:?})",
             a.name,
             super::axis::protocol_name(a.protocol),
             a.node_id,

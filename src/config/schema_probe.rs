@@ -32,9 +32,10 @@ impl Probe<'_> {
 impl<'de> de::Deserializer<'de> for Probe<'_> {
     type Error = Error;
 
+    /// Only `[bus]` / `[[bus]]` (`RawBuses`: a table or a list) asks for any type: it
+    /// is probed as a list of one, whose element is probed as a struct.
     fn deserialize_any<V: Visitor<'de>>(self, v: V) -> Result<V::Value, Error> {
-        self.leaf();
-        v.visit_i64(0)
+        v.visit_seq(One(Some(self)))
     }
     fn deserialize_bool<V: Visitor<'de>>(self, v: V) -> Result<V::Value, Error> {
         self.leaf();

@@ -358,7 +358,7 @@ fn mit_axes() {
     );
     assert!(AnyDrive::from_config(&d).is_ok());
     // SYNC + 3 CiA 402 frames + Damiao 8 B command and 8 B reply: 55 + 325 + 2*135.
-    assert_eq!(c.bus_load.bits_per_cycle, 650);
+    assert_eq!(c.bus_load[0].bits_per_cycle, 650);
     let e = error_of(&[(
         "protocol = \"cia402\"\nnode-id = 2\n",
         &damiao(2, "mit-reply-id = 0x800\n"),

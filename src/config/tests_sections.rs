@@ -27,14 +27,18 @@ fn base_is_valid_with_documented_defaults() {
         (d.period_ns(), d.receive_deadline_ns()),
         (1_000_000, 500_000)
     );
-    let b = &c.bus;
+    let b = &c.bus.interfaces[0];
     assert_eq!(
-        (b.kind, b.interface.as_str(), b.bitrate_bps),
+        (c.bus.kind, b.interface.as_str(), b.bitrate_bps),
         (BusKind::Sim, "can0", 1_000_000)
     );
     assert_eq!(
-        (b.fd, b.data_bitrate_bps, b.sim_mode),
+        (b.fd, b.data_bitrate_bps, c.bus.sim_mode),
         (false, None, SimBusMode::RealTime)
+    );
+    assert_eq!(
+        (b.name.as_str(), b.key.as_str(), c.bus.interfaces.len()),
+        ("can0", "bus", 1)
     );
     let s = &c.safety;
     assert_eq!(
@@ -152,21 +156,25 @@ fn bus_rules() {
         "kind = \"socketcan\"\nfd = true\ndata-bitrate = 5000000\nsim-mode = \"lockstep\"\n",
     )]);
     assert_eq!(
-        (c.bus.kind, c.bus.data_bitrate_bps, c.bus.sim_mode),
+        (
+            c.bus.kind,
+            c.bus.interfaces[0].data_bitrate_bps,
+            c.bus.sim_mode
+        ),
         (BusKind::Socketcan, Some(5_000_000), SimBusMode::Lockstep)
     );
     // BRS follows data-bitrate unless said otherwise.
-    assert!(c.bus.bit_rate_switch);
-    assert_eq!(c.bus.data_phase_bitrate_bps(), 5_000_000);
+    assert!(c.bus.interfaces[0].bit_rate_switch);
+    assert_eq!(c.bus.interfaces[0].data_phase_bitrate_bps(), 5_000_000);
     let c = config_of(&[(BUS, "kind = \"sim\"\nfd = true\n")]);
-    assert!(!c.bus.bit_rate_switch);
-    assert_eq!(c.bus.data_phase_bitrate_bps(), 1_000_000);
+    assert!(!c.bus.interfaces[0].bit_rate_switch);
+    assert_eq!(c.bus.interfaces[0].data_phase_bitrate_bps(), 1_000_000);
     let c = config_of(&[(
         BUS,
         "kind = \"sim\"\nfd = true\ndata-bitrate = 5000000\nbit-rate-switch = false\n",
     )]);
-    assert!(!c.bus.bit_rate_switch);
-    assert_eq!(c.bus.data_phase_bitrate_bps(), 1_000_000);
+    assert!(!c.bus.interfaces[0].bit_rate_switch);
+    assert_eq!(c.bus.interfaces[0].data_phase_bitrate_bps(), 1_000_000);
     let e = error_of(&[(BUS, "kind = \"sim\"\nbit-rate-switch = true\n")]);
     assert_error(&e, "bus.bit-rate-switch", &["bus.fd = false"]);
     let e = error_of(&[(BUS, "kind = \"sim\"\nfd = true\nbit-rate-switch = true\n")]);
@@ -243,8 +251,8 @@ fn bus_load_error_carries_the_numbers() {
         ],
     );
     let c = config_of(&[]);
-    assert_eq!(c.bus_load.bits_per_cycle, 705);
-    assert!((c.bus_load.utilisation - 0.705).abs() < 1e-12);
+    assert_eq!(c.bus_load[0].bits_per_cycle, 705);
+    assert!((c.bus_load[0].utilisation - 0.705).abs() < 1e-12);
 }
 
 /// The lockstep simulation has no bit timing: an overloaded bus runs there, with a warning
@@ -253,7 +261,7 @@ fn bus_load_error_carries_the_numbers() {
 fn an_overloaded_bus_runs_only_in_lockstep_simulation() {
     let overload = (RATE, "loop-rate-hz = 2000");
     let c = config_of(&[overload, (BUS, "kind = \"sim\"\nsim-mode = \"lockstep\"\n")]);
-    assert!((c.bus_load.utilisation - 1.41).abs() < 1e-12);
+    assert!((c.bus_load[0].utilisation - 1.41).abs() < 1e-12);
     assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
     assert!(
         c.warnings[0].starts_with("bus load 141 %")

@@ -128,7 +128,11 @@ fn hardware_example_loads_cleanly() {
         .count();
     assert_eq!((calib.len(), absent), (2, 2), "{calib:?}");
     assert_eq!(
-        (c.bus.kind, c.bus.interface.as_str(), c.bus.bitrate_bps),
+        (
+            c.bus.kind,
+            c.bus.interfaces[0].interface.as_str(),
+            c.bus.interfaces[0].bitrate_bps
+        ),
         (BusKind::Socketcan, "can0", 1_000_000)
     );
     let ids: Vec<_> = c.axes.iter().map(|a| (a.protocol, a.node_id)).collect();
@@ -144,16 +148,21 @@ fn hardware_example_loads_cleanly() {
     // The clutch pedal's frame passes the receive filter too.
     ids.push(0x18A);
     ids.sort_unstable();
-    let sc = c.socketcan_config().unwrap();
+    let sc = c.socketcan_configs();
+    assert_eq!(sc.len(), 1);
     assert_eq!(
-        (sc.interface.as_str(), sc.fd, sc.receive_ids),
+        (
+            sc[0].interface.as_str(),
+            sc[0].fd,
+            sc[0].receive_ids.clone()
+        ),
         ("can0", false, ids)
     );
     assert_eq!(
         Config::load(shipped("sim.toml"))
             .unwrap()
-            .socketcan_config(),
-        None
+            .socketcan_configs(),
+        []
     );
     // The Hz axis and the rad/s axis describe the same filters to 0.1 rad/s.
     let (m, s) = (c.axes[0].observer_config(), c.axes[1].observer_config());

@@ -50,11 +50,11 @@ pub enum InstanceError {
     Io { path: String, why: String },
 }
 
-/// What `who` (e.g. "rtobd") must lock for a daemon with this control socket and, for
-/// a SocketCAN bus, this interface.
+/// What a bus master (the daemon, calibration) must lock: this control socket and each
+/// of these SocketCAN interfaces (none for simulated buses).
 pub fn acquire(
     socket: &Path,
-    can_interface: Option<&str>,
+    can_interfaces: &[&str],
     group_id: Option<u32>,
 ) -> Result<InstanceLock, InstanceError> {
     let dir = socket.parent().unwrap_or(Path::new("/"));
@@ -67,12 +67,12 @@ pub fn acquire(
         &paths[0],
         &format!("the control socket {}", socket.display()),
     )?];
-    if let Some(iface) = can_interface {
-        let lock_dir = INTERFACE_LOCK_DIRS
-            .iter()
-            .map(Path::new)
-            .find(|d| d.is_dir())
-            .unwrap_or(Path::new("/tmp"));
+    let lock_dir = INTERFACE_LOCK_DIRS
+        .iter()
+        .map(Path::new)
+        .find(|d| d.is_dir())
+        .unwrap_or(Path::new("/tmp"));
+    for iface in can_interfaces {
         let path = lock_dir.join(format!("rtobd-can-{iface}.lock"));
         files.push(lock_file(&path, &format!("CAN interface {iface}"))?);
         paths.push(path);
@@ -248,18 +248,18 @@ mod tests {
     fn a_second_holder_is_refused_with_the_first_ones_pid_and_gets_it_after_release() {
         let dir = scratch("lock");
         let socket = dir.join("control.sock");
-        let first = acquire(&socket, None, None).unwrap();
+        let first = acquire(&socket, &[], None).unwrap();
         let mode = std::fs::metadata(&dir).unwrap().mode() & 0o7777;
         assert_eq!(mode, 0o700, "created private");
         // flock conflicts between open file descriptions, even in one process.
-        let e = acquire(&socket, None, None).unwrap_err();
+        let e = acquire(&socket, &[], None).unwrap_err();
         let InstanceError::Held { pid, what, .. } = &e else {
             panic!("{e}")
         };
         assert_eq!(pid, &std::process::id().to_string());
         assert!(what.contains("control.sock"), "{e}");
         drop(first);
-        let again = acquire(&socket, None, None).unwrap();
+        let again = acquire(&socket, &[], None).unwrap();
         assert_eq!(again.paths, [dir.join("control.sock.lock")]);
         drop(again);
         std::fs::remove_dir_all(&dir).unwrap();

@@ -11,7 +11,7 @@ use super::notify::Notifier;
 use super::server::{ControlServer, ServerSetup, SharedStatus};
 use super::setup::{cycle_parts, CycleParts};
 use super::telemetry::{start_telemetry, DropLog, StatusSnapshot, TelemetryCounters};
-use crate::bus::CanBus;
+use crate::bus::BusSet;
 use crate::config::{BusKind, Config};
 use crate::drive::AxisStatus;
 use crate::rt::sched::make_current_thread_realtime;
@@ -62,8 +62,16 @@ pub fn run(opts: RunOptions) -> anyhow::Result<()> {
 /// The locks of a bus master with this configuration (the daemon's, and calibration's).
 pub fn take_instance_lock(cfg: &Config) -> anyhow::Result<super::instance::InstanceLock> {
     let group_id = command_group_id(cfg)?;
-    let iface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
-    super::instance::acquire(&cfg.daemon.command_socket, iface, group_id)
+    let interfaces: Vec<&str> = match cfg.bus.kind {
+        BusKind::Socketcan => cfg
+            .bus
+            .interfaces
+            .iter()
+            .map(|b| b.interface.as_str())
+            .collect(),
+        BusKind::Sim => Vec::new(),
+    };
+    super::instance::acquire(&cfg.daemon.command_socket, &interfaces, group_id)
         .map_err(|e| anyhow::anyhow!("{e}"))
 }
 
@@ -102,12 +110,12 @@ struct DaemonJob {
 
 impl OnBus for DaemonJob {
     type Output = ();
-    fn run<B: CanBus + Send + 'static>(self, bus: B) -> anyhow::Result<()> {
+    fn run<B: BusSet + Send + 'static>(self, bus: B) -> anyhow::Result<()> {
         run_on(bus, self.cfg, self.parts, self.opts)
     }
 }
 
-fn run_on<B: CanBus + Send + 'static>(
+fn run_on<B: BusSet + Send + 'static>(
     mut bus: B,
     cfg: Config,
     parts: CycleParts,
@@ -121,21 +129,25 @@ fn run_on<B: CanBus + Send + 'static>(
     let ipc = &cfg.ipc;
     info!(estimates = %ipc.estimate_service, status = %ipc.status_service, "shared-memory services up");
     bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns())?;
-    for s in &parts.cia402_startup {
+    for (k, s) in &parts.cia402_startup {
         info!(
             node = s.node.get(),
+            bus = %cfg.bus.interfaces[*k].name,
             "CiA 402 drive configured (CST, PDOs, heartbeats, watchdog)"
         );
     }
     let (cmd_tx, cmd_rx) = bounded::<CommandRequest>(64);
     let (ev_tx, ev_rx) = bounded::<Event>(4096);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let shared = Arc::new(SharedStatus::new(
-        names.clone(),
-        cfg.pairs.iter().map(|p| p.name.clone()).collect(),
-        cfg.arms.iter().map(|a| a.name.clone()).collect(),
-        counters.clone(),
-    ));
+    let shared = Arc::new(
+        SharedStatus::new(
+            names.clone(),
+            cfg.pairs.iter().map(|p| p.name.clone()).collect(),
+            cfg.arms.iter().map(|a| a.name.clone()).collect(),
+            counters.clone(),
+        )
+        .with_bus_names(cfg.bus.interfaces.iter().map(|b| b.name.clone()).collect()),
+    );
     let estop = Arc::new(EStopLine::default());
     let server = ControlServer::start(ServerSetup {
         path: cfg.daemon.command_socket.clone(),
@@ -222,7 +234,16 @@ fn run_on<B: CanBus + Send + 'static>(
         (false, Instant::now(), 0u64, 0u64);
     let mut storm = false;
     let mut overrun_log = OverrunLog::default();
-    let can_interface = (cfg.bus.kind == BusKind::Socketcan).then_some(cfg.bus.interface.as_str());
+    let can_interfaces: Vec<&str> = cfg
+        .bus
+        .interfaces
+        .iter()
+        .map(|b| b.interface.as_str())
+        .collect();
+    let can_interfaces = BusNames {
+        names: &can_interfaces,
+        real: cfg.bus.kind == BusKind::Socketcan,
+    };
     let mut last_status = None;
     let mut drop_log = DropLog::new(Duration::from_secs(5));
     loop {
@@ -235,7 +256,7 @@ fn run_on<B: CanBus + Send + 'static>(
             notifier.stopping();
             shutdown_sent = cmd_tx.send(Command::Shutdown.into()).is_ok();
         }
-        drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
+        drain_events(&ev_rx, &server, &mut overrun_log, &can_interfaces);
         while let Ok(s) = status_rx.try_recv() {
             if opts.print && last_print.elapsed() >= Duration::from_millis(500) {
                 last_print = Instant::now();
@@ -267,7 +288,7 @@ fn run_on<B: CanBus + Send + 'static>(
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    drain_events(&ev_rx, &server, &mut overrun_log, can_interface);
+    drain_events(&ev_rx, &server, &mut overrun_log, &can_interfaces);
     if let Some(s) = last_status {
         info!(
             cycles = s.cycle,
@@ -298,14 +319,32 @@ struct OverrunLog {
     folded: u64,
 }
 
+/// The buses' names in the cycle's order, for the events that name a bus by number.
+struct BusNames<'a> {
+    names: &'a [&'a str],
+    /// SocketCAN interfaces (restartable), not simulated buses.
+    real: bool,
+}
+
+impl BusNames<'_> {
+    fn name(&self, bus: u8) -> &str {
+        self.names.get(usize::from(bus)).copied().unwrap_or("?")
+    }
+
+    /// The SocketCAN interface of bus `bus`; None on the simulated bus.
+    fn interface(&self, bus: u8) -> Option<&str> {
+        self.real.then(|| self.name(bus))
+    }
+}
+
 /// The loop's events, on the main thread: replies to the control socket, logs, and the
-/// bus-off recovery the loop asks for (`can_interface`: the SocketCAN interface, None
-/// for the simulated bus).
+/// bus-off recovery the loop asks for (on SocketCAN interfaces; a simulated bus is only
+/// logged).
 fn drain_events(
     rx: &Receiver<Event>,
     server: &ControlServer,
     overruns: &mut OverrunLog,
-    can_interface: Option<&str>,
+    buses: &BusNames<'_>,
 ) {
     while let Ok(e) = rx.try_recv() {
         match e {
@@ -369,8 +408,12 @@ fn drain_events(
                     overruns.last = Some(Instant::now());
                 }
             }
-            Event::BusError { classes, cycle } => warn!(cycle, classes, "CAN error frame"),
-            Event::BusOffRecoveryRequested { cycle } => match can_interface {
+            Event::BusError {
+                bus,
+                classes,
+                cycle,
+            } => warn!(cycle, classes, bus = buses.name(bus), "CAN error frame"),
+            Event::BusOffRecoveryRequested { bus, cycle } => match buses.interface(bus) {
                 Some(iface) => match crate::bus::restart_interface(iface) {
                     Ok(()) => warn!(cycle, iface, "CAN bus-off: controller restarted"),
                     Err(e) => error!(
@@ -380,7 +423,7 @@ fn drain_events(
                          `ip link set {iface} type can restart-ms 100`"
                     ),
                 },
-                None => warn!(cycle, "bus-off on the simulated bus"),
+                None => warn!(cycle, bus = buses.name(bus), "bus-off on the simulated bus"),
             },
             Event::Stopped { cycle } => info!(cycle, "cycle stopped"),
         }

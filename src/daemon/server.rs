@@ -57,6 +57,7 @@ pub struct SharedStatus {
     names: Vec<String>,
     pair_names: Vec<String>,
     arm_names: Vec<String>,
+    bus_names: Vec<String>,
     latest: Mutex<Option<StatusSnapshot>>,
     telemetry: Arc<TelemetryCounters>,
 }
@@ -73,9 +74,16 @@ impl SharedStatus {
             names,
             pair_names,
             arm_names,
+            bus_names: Vec::new(),
             latest: Mutex::new(None),
             telemetry,
         }
+    }
+
+    /// The buses' names (index order) for the stats text (default `bus0`, `bus1`, ...).
+    pub fn with_bus_names(mut self, names: Vec<String>) -> Self {
+        self.bus_names = names;
+        self
     }
 
     pub fn update(&self, s: StatusSnapshot) {
@@ -185,6 +193,24 @@ impl SharedStatus {
             t.reader_misses,
             t.dead_readers_removed,
         ));
+        for (k, b) in s.buses.iter().take(s.bus_count).enumerate() {
+            let name = self
+                .bus_names
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| format!("bus{k}"));
+            text.push_str(&format!(
+                "bus {name}: frames sent {} received {}, send failures {}, receive failures {}, \
+                 error frames {}, bus-off {} times{}\n",
+                b.frames_sent,
+                b.frames_received,
+                b.send_failures,
+                b.receive_failures,
+                b.error_frames,
+                b.bus_off_events,
+                if b.bus_off { " (off now)" } else { "" }
+            ));
+        }
         text
     }
 }

@@ -1,7 +1,7 @@
 //! From a validated configuration to the real-time cycle's parts (configuration time:
 //! allocates, may fail with a message naming the axis).
 
-use crate::bus::CanBus;
+use crate::bus::BusSet;
 use crate::bus::SimBus;
 use crate::config::{BusKind, Config, StartMode, StopMode};
 use crate::control::{ArmCoupling, ArmJointAxis};
@@ -37,8 +37,11 @@ pub struct CycleParts {
     pub blend_cycles: u32,
     pub cycle: CycleConfig,
     pub drives: Vec<(AnyDrive, AxisLimits)>,
-    /// Start-up plans of the CiA 402 axes.
-    pub cia402_startup: Vec<CstStartupConfig>,
+    /// The bus of each axis, and of the clutch pedal.
+    pub axis_bus: Vec<usize>,
+    pub pedal_bus: usize,
+    /// Start-up plans of the CiA 402 axes, each with its bus.
+    pub cia402_startup: Vec<(usize, CstStartupConfig)>,
     pub start_mode: Mode,
     /// Arms whose g(q) replaces their axes' gravity models.
     pub arms: Vec<ArmCoupling>,
@@ -47,7 +50,7 @@ pub struct CycleParts {
 impl CycleParts {
     /// The real-time cycle over `bus` (allocates: configuration time). The drives start
     /// disabled; `commands` and `events` are the cycle's ends of its channels.
-    pub fn build_cycle<B: CanBus, T: Telemetry>(
+    pub fn build_cycle<B: BusSet, T: Telemetry>(
         &self,
         bus: B,
         telemetry: T,
@@ -65,6 +68,7 @@ impl CycleParts {
             commands,
             events,
         )
+        .on_buses(&self.axis_bus, self.pedal_bus)
     }
 }
 
@@ -104,19 +108,22 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             .map_err(|e| SetupError(format!("axis `{}`: {e:?}", a.name)))?;
         drives.push((drive, a.limits));
         if a.protocol == ProtocolKind::Cia402Cst {
-            cia402_startup.push(CstStartupConfig {
-                node: NodeId::new(a.node_id)
-                    .map_err(|e| SetupError(format!("axis `{}`: {e:?}", a.name)))?,
-                producer_heartbeat_ms: (cfg.safety.heartbeat_timeout_ms / 3).max(1),
-                host_node: NodeId::new(HOST_NODE_ID).expect("constant in range"),
-                host_heartbeat_timeout_ms: cfg.safety.drive_watchdog_ms,
-                host_loss_reaction: HostLossReaction::FaultSignal,
-                cycle_period_us: (1e6 / loop_hz).round() as u32,
-                rpdo_timeout_ms: cfg.safety.drive_watchdog_ms,
-                disable_unused_pdos: true,
-                boot_timeout_ms: cfg.bus.boot_timeout_ms,
-                pdo_mapping: a.pdo_mapping,
-            });
+            cia402_startup.push((
+                a.bus,
+                CstStartupConfig {
+                    node: NodeId::new(a.node_id)
+                        .map_err(|e| SetupError(format!("axis `{}`: {e:?}", a.name)))?,
+                    producer_heartbeat_ms: (cfg.safety.heartbeat_timeout_ms / 3).max(1),
+                    host_node: NodeId::new(HOST_NODE_ID).expect("constant in range"),
+                    host_heartbeat_timeout_ms: cfg.safety.drive_watchdog_ms,
+                    host_loss_reaction: HostLossReaction::FaultSignal,
+                    cycle_period_us: (1e6 / loop_hz).round() as u32,
+                    rpdo_timeout_ms: cfg.safety.drive_watchdog_ms,
+                    disable_unused_pdos: true,
+                    boot_timeout_ms: cfg.bus.boot_timeout_ms,
+                    pdo_mapping: a.pdo_mapping,
+                },
+            ));
         }
     }
     let pairs = cfg
@@ -160,6 +167,8 @@ pub fn cycle_parts(cfg: &Config) -> Result<CycleParts, SetupError> {
             clutch_pedal: cfg.clutch.pedal,
         },
         drives,
+        axis_bus: cfg.axes.iter().map(|a| a.bus).collect(),
+        pedal_bus: cfg.clutch.pedal_bus,
         cia402_startup,
         start_mode: match cfg.daemon.mode_at_start {
             StartMode::Idle => Mode::Idle,
@@ -224,15 +233,17 @@ pub fn sim_drives(cfg: &Config) -> Result<Vec<Box<dyn SimDrive + Send>>, SetupEr
         .collect()
 }
 
-/// The simulated bus of a `bus.kind = "sim"` configuration: its drives, with every
-/// `[[arm]]`'s joints coupled through the arm's dynamics.
+/// The simulated buses of a `bus.kind = "sim"` configuration: its drives, each on its
+/// axis's bus, with every `[[arm]]`'s joints coupled through the arm's dynamics.
 pub fn sim_bus(cfg: &Config, mode: SimBusMode) -> Result<SimBus, SetupError> {
     let mut drives = sim_drives(cfg)?;
     let arms = simulated_arms(cfg, &mut drives)?;
+    let drive_bus: Vec<usize> = cfg.axes.iter().map(|a| a.bus).collect();
     Ok(match mode {
         SimBusMode::Paced => SimBus::paced(cfg.daemon.period_ns(), drives),
         mode => SimBus::new(mode, drives),
     }
+    .on_buses(cfg.bus.interfaces.len(), &drive_bus)
     .with_arms(arms))
 }
 

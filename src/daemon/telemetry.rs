@@ -3,12 +3,13 @@
 //! Every sample that does not reach a reader is counted where that happens
 //! ([`TelemetryCounters`]).
 
+use crate::bus::MAX_BUSES;
 use crate::ipc::{
     ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, StatusPublisher, StatusSample,
     MAX_ARMS, MAX_AXES, TIP_FORCE_VALID, TIP_TORQUE_VALID,
 };
 use crate::model::arm::TipWrench;
-use crate::rt::{AxisOutput, ControlState, FaultLatch, LoopStats, Mode, Telemetry};
+use crate::rt::{AxisOutput, BusCounters, ControlState, FaultLatch, LoopStats, Mode, Telemetry};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Arc;
@@ -164,6 +165,9 @@ pub struct StatusSnapshot {
     pub arm_count: usize,
     pub arms: [TipWrench; MAX_ARMS],
     pub dropped_status: u64,
+    /// Each bus's counters (the first `bus_count`).
+    pub bus_count: usize,
+    pub buses: [BusCounters; MAX_BUSES],
 }
 
 impl StatusSnapshot {
@@ -190,6 +194,8 @@ impl StatusSnapshot {
             arm_count: arm_count.min(MAX_ARMS),
             arms: [TipWrench::default(); MAX_ARMS],
             dropped_status: 0,
+            bus_count: 0,
+            buses: [BusCounters::default(); MAX_BUSES],
         }
     }
 
@@ -335,6 +341,8 @@ impl Telemetry for DaemonTelemetry {
         s.send_failures = stats.send_failures;
         s.receive_failures = stats.receive_failures;
         s.saturated_commands = stats.saturated_commands;
+        s.bus_count = stats.bus_count;
+        s.buses = stats.buses;
         let w = &stats.wakeup_latency;
         s.wakeup_ns = [
             w.percentile_ns(0.5),
@@ -464,6 +472,7 @@ pub struct TelemetrySetup {
     pub loop_rate_hz: u32,
     pub axis_count: usize,
     pub arm_count: usize,
+    /// The busiest bus's worst-case load, %.
     pub bus_load_pct: f32,
 }
 
@@ -476,7 +485,12 @@ impl TelemetrySetup {
             loop_rate_hz: cfg.daemon.loop_rate_hz,
             axis_count: cfg.axes.len(),
             arm_count: cfg.arms.len(),
-            bus_load_pct: (cfg.bus_load.utilisation * 100.0) as f32,
+            // The busiest bus's.
+            bus_load_pct: cfg
+                .bus_load
+                .iter()
+                .map(|l| (l.utilisation * 100.0) as f32)
+                .fold(0.0, f32::max),
         }
     }
 

@@ -1,6 +1,7 @@
-//! One real-time cycle over a [`CanBus`]: wake at the absolute deadline, SYNC, collect
-//! feedback until every axis answered or the receive deadline passed, estimate, control,
-//! supervise, send all commands at once, report.
+//! One real-time cycle over a [`BusSet`]: wake at the absolute deadline, SYNC on every
+//! bus with CiA 402 axes, collect feedback from every bus until every axis answered or
+//! the one receive deadline passed, estimate, control, supervise, send all commands in
+//! one batch per bus, report. A fault on any bus stops every axis (one latch).
 //!
 //! Real-time safe after [`Cycle::new`]: no allocation, no locks, no logging. Commands
 //! arrive and events leave through bounded crossbeam channels with `try_recv` /
@@ -10,7 +11,7 @@ use super::controller::{AxisOutput, Controller, Mode};
 use super::estop::EStopLine;
 use super::histogram::Histogram;
 use super::safety::{fault, AxisLimits, AxisObservation, AxisSupervisor, FaultLatch};
-use crate::bus::{BusEvent, CanBus};
+use crate::bus::{BusEvent, BusSet, MAX_BUSES};
 use crate::control::{PedalChange, PedalInput, PedalTracker};
 use crate::drive::cia402::heartbeat::{HeartbeatConsumer, HeartbeatStatus};
 use crate::drive::cia402::nmt::encode_sync;
@@ -129,8 +130,9 @@ pub enum Event {
     ClutchPedalSilent {
         cycle: u64,
     },
-    /// A controller error frame (not bus-off).
+    /// A controller error frame (not bus-off) on bus `bus`.
     BusError {
+        bus: u8,
         classes: u32,
         cycle: u64,
     },
@@ -138,6 +140,7 @@ pub enum Event {
     /// [`crate::bus::restart_interface`]). Sent at bus-off and once a second while it
     /// lasts; the restart clears it when the bus reports it.
     BusOffRecoveryRequested {
+        bus: u8,
         cycle: u64,
     },
     Stopped {
@@ -160,6 +163,27 @@ pub struct LoopStats {
     pub saturated_commands: u64,
     pub wakeup_latency: Histogram,
     pub compute: Histogram,
+    /// Each bus's counters (the first `bus_count`).
+    pub buses: [BusCounters; MAX_BUSES],
+    pub bus_count: usize,
+}
+
+/// What one bus did, counted by the cycle as it happens.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BusCounters {
+    /// Frames sent and received (error frames aside).
+    pub frames_sent: u64,
+    pub frames_received: u64,
+    /// Batches the bus refused (as [`LoopStats::send_failures`], for this bus).
+    pub send_failures: u64,
+    /// Receive calls that failed (socket errors, not timeouts).
+    pub receive_failures: u64,
+    /// Error frames from the controller (bus-off ones included).
+    pub error_frames: u64,
+    /// Times the bus went bus-off.
+    pub bus_off_events: u64,
+    /// The bus is off now.
+    pub bus_off: bool,
 }
 
 /// The operator-facing state of bilateral control, reported with the status.
@@ -227,6 +251,8 @@ pub struct CycleConfig {
 /// Per-axis bus-side state.
 struct AxisLink {
     drive: AnyDrive,
+    /// The bus the drive is on (index into the cycle's [`BusSet`]).
+    bus: usize,
     heartbeat: Option<HeartbeatConsumer>,
     supervisor: AxisSupervisor,
     expected_feedback: u8,
@@ -293,7 +319,7 @@ impl SyncQueue {
 const ENABLE_GRACE_NS: u64 = 3_000_000_000;
 
 /// The real-time cycle.
-pub struct Cycle<B: CanBus, T: Telemetry> {
+pub struct Cycle<B: BusSet, T: Telemetry> {
     pub bus: B,
     pub telemetry: T,
     config: CycleConfig,
@@ -305,6 +331,10 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     /// feedback-to-command path).
     tips: Vec<TipWrench>,
     pedal: Option<PedalTracker>,
+    /// The bus the clutch pedal's frames come on.
+    pedal_bus: usize,
+    /// Bit `k` set: bus `k` has SYNC-driven (CiA 402) axes and gets SYNC and heartbeat.
+    sync_buses: u32,
     theta: Vec<Option<f64>>,
     frames: Vec<CanFrame>,
     stats: LoopStats,
@@ -318,11 +348,12 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     /// Wake time of the previous cycle, and the periods between it and this one.
     last_woke_ns: Option<u64>,
     elapsed_periods: u32,
-    bus_off: bool,
+    /// Bus `k` is off.
+    bus_off: [bool; MAX_BUSES],
     send_failed_this_cycle: bool,
     send_failures_in_row: u32,
-    /// Cycles in bus-off so far (recovery is requested every second of them).
-    bus_off_cycles: u64,
+    /// Each bus's cycles in bus-off so far (recovery is requested every second of them).
+    bus_off_cycles: [u64; MAX_BUSES],
     disabled: bool,
     stop_requested: bool,
     /// Time of the previous exchange (its SYNC) on the drives' clock, ns.
@@ -331,8 +362,9 @@ pub struct Cycle<B: CanBus, T: Telemetry> {
     exchanges: u64,
 }
 
-impl<B: CanBus, T: Telemetry> Cycle<B, T> {
-    /// Allocate everything. `drives[i]` belongs to axis i of `controller`.
+impl<B: BusSet, T: Telemetry> Cycle<B, T> {
+    /// Allocate everything. `drives[i]` belongs to axis i of `controller`; every drive
+    /// is on bus 0 until [`Self::on_buses`].
     pub fn new(
         bus: B,
         telemetry: T,
@@ -356,6 +388,7 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 let expected_feedback = drive.feedback_frames_per_cycle();
                 AxisLink {
                     drive,
+                    bus: 0,
                     heartbeat,
                     supervisor: AxisSupervisor::new(limits),
                     expected_feedback,
@@ -372,6 +405,12 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         let n = axes.len();
         let arm_count = controller.arm_count();
         let now = bus.now_ns();
+        let bus_count = bus.bus_count();
+        assert!(
+            (1..=MAX_BUSES).contains(&bus_count),
+            "a cycle serves 1 to {MAX_BUSES} buses"
+        );
+        let sync_buses = u32::from(axes.iter().any(|a| a.heartbeat.is_some()));
         Self {
             bus,
             telemetry,
@@ -382,6 +421,8 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             outputs: vec![AxisOutput::default(); n],
             tips: vec![TipWrench::default(); arm_count],
             pedal: config.clutch_pedal.map(|p| PedalTracker::new(p, now)),
+            pedal_bus: 0,
+            sync_buses,
             theta: vec![None; n],
             frames: Vec::with_capacity(4 * n + 4),
             stats: LoopStats {
@@ -395,6 +436,8 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 saturated_commands: 0,
                 wakeup_latency: Histogram::default(),
                 compute: Histogram::default(),
+                buses: [BusCounters::default(); MAX_BUSES],
+                bus_count,
             },
             commands,
             events,
@@ -405,10 +448,10 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             overruns_in_row: 0,
             last_woke_ns: None,
             elapsed_periods: 1,
-            bus_off: false,
+            bus_off: [false; MAX_BUSES],
             send_failed_this_cycle: false,
             send_failures_in_row: 0,
-            bus_off_cycles: 0,
+            bus_off_cycles: [0; MAX_BUSES],
             disabled: true,
             stop_requested: false,
             prev_sync_ns: match config.drive_clock {
@@ -417,6 +460,32 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             },
             exchanges: 0,
         }
+    }
+
+    /// Put axis `i` on bus `axis_bus[i]` and the clutch pedal on `pedal_bus`
+    /// (configuration time).
+    ///
+    /// # Panics
+    /// If `axis_bus` does not name one existing bus per axis, or `pedal_bus` is no bus.
+    pub fn on_buses(mut self, axis_bus: &[usize], pedal_bus: usize) -> Self {
+        let count = self.bus.bus_count();
+        assert!(
+            axis_bus.len() == self.axes.len() && axis_bus.iter().all(|&b| b < count),
+            "one bus below {count} per axis"
+        );
+        assert!(
+            pedal_bus < count,
+            "the pedal's bus {pedal_bus} is not one of {count}"
+        );
+        self.sync_buses = 0;
+        for (a, &b) in self.axes.iter_mut().zip(axis_bus) {
+            a.bus = b;
+            if a.heartbeat.is_some() {
+                self.sync_buses |= 1 << b;
+            }
+        }
+        self.pedal_bus = pedal_bus;
+        self
     }
 
     pub fn stats(&self) -> &LoopStats {
@@ -572,7 +641,11 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         // last position against its limits. Drive faults are reset by the re-enable, and
         // whatever is still wrong then latches again (the enable grace bounds the wait).
         let now_us = self.drive_clock_ns(self.bus.now_ns()) / 1000;
-        let mut present = if self.bus_off { fault::BUS_OFF } else { 0 };
+        let mut present = if self.bus_off.iter().any(|&off| off) {
+            fault::BUS_OFF
+        } else {
+            0
+        };
         for a in &self.axes {
             if matches!(
                 a.heartbeat.as_ref().map(|h| h.status(now_us)),
@@ -717,10 +790,13 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
         let prev_sync = self.prev_sync_ns;
         self.exchanges += 1;
-        for _ in 0..4 * self.axes.len() + 8 {
-            match self.bus.receive(0) {
-                Ok(Some(ev)) => self.consume_event(ev, prev_sync),
-                _ => break,
+        let bus_count = self.stats.bus_count;
+        for bus in 0..bus_count {
+            for _ in 0..4 * self.axes.len() + 8 {
+                match self.bus.receive(bus, 0) {
+                    Ok(Some(ev)) => self.consume_event(bus, ev, prev_sync),
+                    _ => break,
+                }
             }
         }
         // SYNC-driven axes (CiA 402) answer the SYNC sent below: what was queued is late
@@ -740,8 +816,9 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             DriveClock::Wall => start_ns,
             DriveClock::SyncLocked => self.exchanges * self.config.period_ns,
         };
-        self.frames.clear();
-        if self.axes.iter().any(|a| a.heartbeat.is_some()) {
+        if self.sync_buses != 0 {
+            // One SYNC (and the host heartbeat when due) per bus, back to back.
+            self.frames.clear();
             self.frames.push(encode_sync());
             if start_ns.saturating_sub(self.last_host_heartbeat_ns)
                 >= self.config.host_heartbeat_period_ns
@@ -755,13 +832,24 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 }
                 self.last_host_heartbeat_ns = start_ns;
             }
-            let (_, r) = self.bus.send(&self.frames);
-            if r.is_err() {
-                self.stats.send_failures += 1;
-                self.send_failed_this_cycle = true;
-            } else if self.config.drive_clock == DriveClock::SyncLocked {
-                for a in self.axes.iter_mut().filter(|a| a.heartbeat.is_some()) {
-                    a.unanswered.push(sync_ns);
+            let mut synced = 0u32;
+            for bus in (0..bus_count).filter(|b| self.sync_buses & (1 << b) != 0) {
+                let (sent, r) = self.bus.send(bus, &self.frames);
+                let counters = &mut self.stats.buses[bus];
+                counters.frames_sent += sent as u64;
+                if r.is_err() {
+                    counters.send_failures += 1;
+                    self.stats.send_failures += 1;
+                    self.send_failed_this_cycle = true;
+                } else {
+                    synced |= 1 << bus;
+                }
+            }
+            if self.config.drive_clock == DriveClock::SyncLocked {
+                for a in self.axes.iter_mut() {
+                    if a.heartbeat.is_some() && synced & (1 << a.bus) != 0 {
+                        a.unanswered.push(sync_ns);
+                    }
                 }
             }
         }
@@ -775,20 +863,25 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
             DriveClock::SyncLocked => self.config.receive_window_ns.max(SYNC_LOCKED_WAIT_NS),
         };
         let deadline = start_ns + window;
-        loop {
-            if self
-                .axes
-                .iter()
-                .all(|a| a.got_feedback >= a.expected_feedback)
-            {
-                break;
-            }
-            match self.bus.receive(deadline) {
-                Ok(Some(ev)) => self.consume_event(ev, sync_ns),
-                Ok(None) => break,
-                Err(_) => {
-                    self.stats.receive_failures += 1;
+        // Each bus in turn against the one deadline: the others' frames queue (stamped
+        // by the kernel) meanwhile, so the exchange ends when the slowest bus answered.
+        for bus in 0..bus_count {
+            loop {
+                if self
+                    .axes
+                    .iter()
+                    .all(|a| a.bus != bus || a.got_feedback >= a.expected_feedback)
+                {
                     break;
+                }
+                match self.bus.receive(bus, deadline) {
+                    Ok(Some(ev)) => self.consume_event(bus, ev, sync_ns),
+                    Ok(None) => break,
+                    Err(_) => {
+                        self.stats.receive_failures += 1;
+                        self.stats.buses[bus].receive_failures += 1;
+                        break;
+                    }
                 }
             }
         }
@@ -813,18 +906,21 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
         }
     }
 
-    /// One received event; a position in it is the sample of the SYNC at `sync_ns`
-    /// (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC).
-    fn consume_event(&mut self, ev: BusEvent, sync_ns: u64) {
+    /// One event received on bus `bus`; a position in it is the sample of the SYNC at
+    /// `sync_ns` (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC).
+    fn consume_event(&mut self, bus: usize, ev: BusEvent, sync_ns: u64) {
         let clock = self.config.drive_clock;
         match ev {
             BusEvent::Frame(rx) => {
-                if let Some(p) = &mut self.pedal {
-                    if p.observe(&rx.frame, self.bus.now_ns()) {
-                        return;
+                self.stats.buses[bus].frames_received += 1;
+                if bus == self.pedal_bus {
+                    if let Some(p) = &mut self.pedal {
+                        if p.observe(&rx.frame, self.bus.now_ns()) {
+                            return;
+                        }
                     }
                 }
-                for a in &mut self.axes {
+                for a in self.axes.iter_mut().filter(|a| a.bus == bus) {
                     if let Some(hb) = &mut a.heartbeat {
                         let stamp_ns = match clock {
                             DriveClock::Wall => rx.timestamp_ns,
@@ -857,17 +953,24 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 }
             }
             BusEvent::Error(e) => {
+                let counters = &mut self.stats.buses[bus];
+                counters.error_frames += 1;
                 if e.bus_off {
-                    self.bus_off = true;
+                    if !self.bus_off[bus] {
+                        counters.bus_off_events += 1;
+                    }
+                    self.bus_off[bus] = true;
                 } else {
                     self.emit(Event::BusError {
+                        bus: bus as u8,
                         classes: e.classes,
                         cycle: self.stats.cycles,
                     });
                 }
                 if e.restarted {
-                    self.bus_off = false;
+                    self.bus_off[bus] = false;
                 }
+                self.stats.buses[bus].bus_off = self.bus_off[bus];
             }
         }
     }
@@ -963,20 +1066,24 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 self.raise(f, Some(i));
             }
         }
-        if self.bus_off {
-            self.raise(fault::BUS_OFF, None);
-            // Recovery (a netlink restart) is not real-time work: ask for it, once at
-            // bus-off and then once a second while it lasts. The bus reports the restart
-            // with an error frame, which clears `bus_off`.
-            let every = (1_000_000_000 / self.config.period_ns.max(1)).max(1);
-            if self.bus_off_cycles.is_multiple_of(every) {
-                self.emit(Event::BusOffRecoveryRequested {
-                    cycle: self.stats.cycles,
-                });
+        // A bus that is off stops every axis, on every bus (one latch). Recovery (a
+        // netlink restart) is not real-time work: ask for it, once at bus-off and then
+        // once a second while it lasts. The bus reports the restart with an error frame,
+        // which clears its `bus_off`.
+        let every = (1_000_000_000 / self.config.period_ns.max(1)).max(1);
+        for bus in 0..self.stats.bus_count {
+            if self.bus_off[bus] {
+                self.raise(fault::BUS_OFF, None);
+                if self.bus_off_cycles[bus].is_multiple_of(every) {
+                    self.emit(Event::BusOffRecoveryRequested {
+                        bus: bus as u8,
+                        cycle: self.stats.cycles,
+                    });
+                }
+                self.bus_off_cycles[bus] += 1;
+            } else {
+                self.bus_off_cycles[bus] = 0;
             }
-            self.bus_off_cycles += 1;
-        } else {
-            self.bus_off_cycles = 0;
         }
         if self.controller.stop_complete() && !self.disabled {
             self.disable_drives();
@@ -984,24 +1091,35 @@ impl<B: CanBus, T: Telemetry> Cycle<B, T> {
                 cycle: self.stats.cycles,
             });
         }
-        // Commands out, all axes in one batch.
-        self.frames.clear();
-        for (i, a) in self.axes.iter_mut().enumerate() {
-            let torque = if self.disabled
-                || self.latch.is_faulted() && self.controller.mode() != Mode::FaultStop
-            {
-                0.0
-            } else {
-                a.drive.torque_range().clamp(self.outputs[i].torque_nm)
-            };
-            if let Ok(frames) = a.drive.command_frames(torque) {
-                self.frames.extend_from_slice(frames.as_slice());
+        // Commands out, one batch per bus.
+        let zero_torque =
+            self.disabled || self.latch.is_faulted() && self.controller.mode() != Mode::FaultStop;
+        for bus in 0..self.stats.bus_count {
+            self.frames.clear();
+            for (i, a) in self.axes.iter_mut().enumerate() {
+                if a.bus != bus {
+                    continue;
+                }
+                let torque = if zero_torque {
+                    0.0
+                } else {
+                    a.drive.torque_range().clamp(self.outputs[i].torque_nm)
+                };
+                if let Ok(frames) = a.drive.command_frames(torque) {
+                    self.frames.extend_from_slice(frames.as_slice());
+                }
             }
-        }
-        let (_, r) = self.bus.send(&self.frames);
-        if r.is_err() {
-            self.stats.send_failures += 1;
-            self.send_failed_this_cycle = true;
+            if self.frames.is_empty() {
+                continue;
+            }
+            let (sent, r) = self.bus.send(bus, &self.frames);
+            let counters = &mut self.stats.buses[bus];
+            counters.frames_sent += sent as u64;
+            if r.is_err() {
+                counters.send_failures += 1;
+                self.stats.send_failures += 1;
+                self.send_failed_this_cycle = true;
+            }
         }
         // Commands that do not reach the drives for several cycles in a row: a fault (the
         // drives' own deadlines stop them too, but the operator must hear it from here).

@@ -19,8 +19,8 @@ pub use controller::{
     StopSpec,
 };
 pub use cycle::{
-    Command, CommandRefusal, CommandRequest, ControlState, Cycle, CycleConfig, Event, LoopStats,
-    NoTelemetry, Telemetry,
+    BusCounters, Command, CommandRefusal, CommandRequest, ControlState, Cycle, CycleConfig, Event,
+    LoopStats, NoTelemetry, Telemetry,
 };
 pub use estop::EStopLine;
 pub use histogram::Histogram;

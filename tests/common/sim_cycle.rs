@@ -2,7 +2,7 @@
 //! with nothing touching the joints (no disturbance, no hand): calibration conditions.
 
 use crossbeam_channel::{bounded, Receiver, Sender};
-use rtobd::bus::CanBus;
+use rtobd::bus::BusSet;
 use rtobd::config::Config;
 use rtobd::daemon::lifecycle::bring_up;
 use rtobd::daemon::setup::cycle_parts;
@@ -21,7 +21,7 @@ pub fn free_motion_config() -> Config {
 
 /// Drives brought up on `bus`, then the cycle (drives not yet enabled), its command
 /// sender, event receiver and the axes' specs.
-pub fn cycle_on<B: CanBus>(
+pub fn cycle_on<B: BusSet>(
     mut bus: B,
     cfg: &Config,
 ) -> (

@@ -191,12 +191,12 @@ impl SimConfig {
         let arms = rtobd::daemon::setup::simulated_arms(&robot, &mut drives)?;
         let interface = match (&self.interface, robot.bus.kind) {
             (Some(i), _) => i.clone(),
-            (None, BusKind::Socketcan) => robot.bus.interface.clone(),
+            (None, BusKind::Socketcan) => robot.bus.interfaces[0].interface.clone(),
             (None, _) => "vcan0".to_owned(),
         };
         Ok(Simulation {
             interface,
-            fd: robot.bus.fd,
+            fd: robot.bus.interfaces[0].fd,
             drives,
             names,
             arms,

@@ -11,7 +11,7 @@
 use anyhow::{bail, Context};
 use crossbeam_channel::bounded;
 use indicatif::{ProgressBar, ProgressStyle};
-use rtobd::bus::{CanBus, SimBusMode};
+use rtobd::bus::{BusSet, SimBusMode};
 use rtobd::calib::file::{
     commit, csv_text, write_atomic, CalibrationFile, FrictionSection, GravitySection,
     InertiaSection, VerifySection, DOB_UNITS,
@@ -250,7 +250,15 @@ pub fn run(args: CalibrateArgs, config: Option<PathBuf>) -> anyhow::Result<()> {
     let parts = cycle_parts(&cfg)?;
     let method = match cfg.bus.kind {
         BusKind::Sim => "built-in simulation (lockstep, [axis.sim], free motion)".to_string(),
-        BusKind::Socketcan => format!("SocketCAN {}", cfg.bus.interface),
+        BusKind::Socketcan => format!(
+            "SocketCAN {}",
+            cfg.bus
+                .interfaces
+                .iter()
+                .map(|b| b.interface.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     };
     // The simulated bus runs in lockstep: as fast as it computes.
     let job = CalibJob {
@@ -301,7 +309,7 @@ struct CalibJob<'a> {
 
 impl OnBus for CalibJob<'_> {
     type Output = Outcome;
-    fn run<B: CanBus + Send + 'static>(self, bus: B) -> anyhow::Result<Outcome> {
+    fn run<B: BusSet + Send + 'static>(self, bus: B) -> anyhow::Result<Outcome> {
         on_bus(
             bus,
             self.cfg,
@@ -315,7 +323,7 @@ impl OnBus for CalibJob<'_> {
 }
 
 /// Bring the drives up, run the procedures on axis `index`, stop and take the drives down.
-fn on_bus<B: CanBus>(
+fn on_bus<B: BusSet>(
     mut bus: B,
     cfg: &Config,
     parts: CycleParts,
