@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs a command with working SocketCAN interfaces vcan0 and vcan1 (MTU 72: classic and
+# Runs a command with working SocketCAN interfaces vcan0 to vcan3 (MTU 72: classic and
 # CAN FD frames); exits with its status.
 #
 #   scripts/vcan-run.sh <command> [args...]
@@ -79,7 +79,9 @@ if [ "${RTOBD_VCAN_FORCE_VM:-0}" != 1 ]; then
     if is_root && [ ${#need[@]} -gt 0 ]; then apt_install "${need[@]}"; fi
     command -v ip >/dev/null || die "ip (iproute2) not found"
     if try_native_link vcan0; then
-        try_native_link vcan1 || say "warning: vcan1 unavailable (only vcan0 is up)"
+        for dev in vcan1 vcan2 vcan3; do
+            try_native_link "$dev" || say "warning: $dev unavailable (the tests that need it fail)"
+        done
         say "running natively (kernel $(uname -r) has vcan)"
         export RTOBD_VCAN_MODE=native
         "$@"
@@ -158,7 +160,7 @@ vcan_fail() { echo "vcan-run: error: in the VM: $*" >&2; echo 125 >"$run/status"
 modprobe vcan || vcan_fail "modprobe vcan failed"
 modprobe can_raw 2>/dev/null; modprobe can_bcm 2>/dev/null
 # MTU 72 (CANFD_MTU): the interfaces carry CAN FD frames as well as classic ones.
-for dev in vcan0 vcan1; do
+for dev in vcan0 vcan1 vcan2 vcan3; do
     ip link add dev "$dev" type vcan && ip link set dev "$dev" mtu 72 &&
         ip link set dev "$dev" up || vcan_fail "cannot set up $dev"
 done
@@ -196,7 +198,7 @@ booted=
 while kill -0 "$vng_pid" 2>/dev/null; do
     if [ -e "$run/booted" ]; then
         booted=$((($(date +%s%N) - t0) / 1000000))
-        say "running in a VM (linux $kver, QEMU without KVM, vcan0/vcan1 up, CAN FD): booted in $((booted / 1000)).$((booted % 1000 / 100)) s"
+        say "running in a VM (linux $kver, QEMU without KVM, vcan0-vcan3 up, CAN FD): booted in $((booted / 1000)).$((booted % 1000 / 100)) s"
         break
     fi
     if [ $((($(date +%s%N) - t0) / 1000000000)) -ge "$timeout_s" ]; then
@@ -212,7 +214,7 @@ wait "$vng_pid"
 vng_rc=$?
 vng_pid=
 wait "$cat_out" "$cat_err"
-[ -z "$booted" ] && [ -e "$run/booted" ] && say "running in a VM (linux $kver, QEMU without KVM, vcan0/vcan1 up)"
+[ -z "$booted" ] && [ -e "$run/booted" ] && say "running in a VM (linux $kver, QEMU without KVM, vcan0-vcan3 up)"
 
 if [ -s "$run/status" ]; then
     rc=$(cat "$run/status")

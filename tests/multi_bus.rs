@@ -172,3 +172,67 @@ fn bus_off_on_one_bus_stops_the_axes_of_every_bus_and_asks_to_restart_that_bus()
     assert_eq!(cycle.latch().flags(), 0);
     assert!(cycle.all_enabled());
 }
+
+/// config/console.toml (28 axes, 14 pairs, 4 buses, CiA 402 and Damiao mixed) in
+/// lockstep: every drive enables, and in bilateral mode every slave follows its master,
+/// pairs whose two sides are on different buses (and protocols) included.
+#[test]
+fn the_whole_console_runs_and_every_slave_follows_its_master() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/console.toml"))
+        .unwrap()
+        .replace("sim-mode = \"paced\"", "sim-mode = \"lockstep\"");
+    let cfg = Config::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (cfg.axes.len(), cfg.pairs.len(), cfg.bus.interfaces.len()),
+        (28, 14, 4)
+    );
+    let (mut cycle, commands, _events) = start(&cfg);
+    commands
+        .send(Command::SetMode(Mode::Bilateral).into())
+        .unwrap();
+    let hz = f64::from(cfg.daemon.loop_rate_hz);
+    let mut travel = vec![0.0f64; cfg.axes.len()];
+    let mut worst_error = vec![0.0f64; cfg.pairs.len()];
+    for k in 0..(3.0 * hz) as usize {
+        cycle.run_once();
+        let o = cycle.outputs();
+        for (i, t) in travel.iter_mut().enumerate() {
+            *t = t.max(o[i].estimate.theta_rad.abs());
+        }
+        // After the first second (alignment and the hand's start).
+        if k as f64 >= hz {
+            for (p, e) in cfg.pairs.iter().zip(&mut worst_error) {
+                *e = e.max((o[p.master].estimate.theta_rad - o[p.slave].estimate.theta_rad).abs());
+            }
+        }
+    }
+    assert_eq!(
+        cycle.latch().flags(),
+        0,
+        "{}",
+        rtobd::rt::describe_faults(cycle.latch().flags())
+    );
+    assert!(cycle.all_enabled());
+    for (p, e) in cfg.pairs.iter().zip(&worst_error) {
+        let moved = travel[p.master];
+        assert!(
+            moved > 0.1,
+            "pair {}: the master moved only {moved} rad",
+            p.name
+        );
+        // Measured: at most 0.0023 rad of 0.32 (0.7 %); CiA 402 and MIT sides alike.
+        assert!(
+            *e < 0.02 * moved,
+            "pair {}: slave off by {e} rad of {moved}",
+            p.name
+        );
+    }
+    let s = cycle.stats();
+    for k in 0..4 {
+        let b = &s.buses[k];
+        assert!(
+            b.frames_received > 0 && b.send_failures == 0 && b.error_frames == 0,
+            "bus {k}: {b:?}"
+        );
+    }
+}

@@ -39,14 +39,22 @@ struct Sim(Child, String);
 
 impl Sim {
     /// vcan-sim with the simulator keys `keys`, simulating the axes of the rtobd
-    /// configuration `robot`.
+    /// configuration `robot` on vcan0.
     fn start(keys: &str, robot: &std::path::Path) -> Self {
+        Self::start_on(keys, robot, Some(IFACE))
+    }
+
+    /// As [`Self::start`], on `interface`, or (None) on the robot's own interfaces (a
+    /// robot with several buses).
+    fn start_on(keys: &str, robot: &std::path::Path, interface: Option<&str>) -> Self {
         // A fresh truth service per simulator: a killed one leaves its last samples in
         // shared memory, which the next test must not read.
         let truth = truth_service();
         let mut cmd = Process::new(vcan_sim());
-        cmd.args(["--interface", IFACE])
-            .arg("--robot")
+        if let Some(i) = interface {
+            cmd.args(["--interface", i]);
+        }
+        cmd.arg("--robot")
             .arg(robot)
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
@@ -902,6 +910,162 @@ mod daemon_over_vcan {
             1.0 / 50.0,
         ];
         arm_holds_over_vcan("slave-7dof", &ratios, 2e-3);
+    }
+
+    /// The whole console (config/console.toml: 28 axes, 14 pairs, CiA 402 with compact
+    /// PDOs on vcan0, Damiao motors over CAN FD with BRS on vcan1-vcan3) over four vcan
+    /// interfaces, one vcan-sim process simulating all four buses: the daemon brings up the
+    /// CiA 402 drives on their bus, enables all 28 drives (bilateral mode starts only when
+    /// every one reports enabled), runs bilateral control on every bus without a fault,
+    /// counts each bus's frames, and SIGTERM disables every drive.
+    #[test]
+    fn the_whole_console_over_four_vcan_interfaces() {
+        let tag = format!("rtobd-vcan-console-{}", std::process::id());
+        let dir = std::env::temp_dir().join(&tag);
+        std::fs::create_dir_all(&dir).unwrap();
+        let socket = dir.join("control.sock").display().to_string();
+        let shipped =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/console.toml"))
+                .unwrap();
+        let rate_hz = 1_000_000 / period_us();
+        let jump_rad = 0.5 * 1000.0 / rate_hz as f64;
+        let mut cfg = shipped
+            .replace(
+                "kind = \"sim\"\nsim-mode = \"paced\"\n",
+                "kind = \"socketcan\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"\n",
+            )
+            .replace(
+                "command-socket = \"/tmp/rtobd-console/control.sock\"",
+                &format!(
+                    "command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\ncpu-affinity = [0]"
+                ),
+            )
+            .replace("loop-rate-hz = 1000", &format!("loop-rate-hz = {rate_hz}"));
+        for k in 0..4 {
+            let (from, to) = (
+                format!("interface = \"can{k}\""),
+                format!("interface = \"vcan{k}\""),
+            );
+            assert_eq!(cfg.matches(&from).count(), 1, "{from}");
+            cfg = cfg.replace(&from, &to);
+        }
+        // A Damiao motor stops on its own after 50 ms without a command (default); the
+        // emulated VM can deschedule the daemon for longer.
+        cfg = cfg
+            .split("[[axis]]")
+            .map(|a| {
+                if a.contains("protocol = \"mit-damiao\"") {
+                    a.replace("[axis.sim]\n", "[axis.sim]\ncommand-timeout-ms = 1000\n")
+                } else {
+                    a.to_owned()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("[[axis]]");
+        cfg += &format!(
+            "\n[safety]\nfeedback-missing-cycles = 100\noverrun-storm-cycles = 1000000\n\
+             heartbeat-timeout-ms = 2000\nhost-heartbeat-ms = 50\ndrive-watchdog-ms = 1000\n\
+             max-position-jump-rad = {jump_rad}\n\
+             [ipc]\nestimate-service = \"{tag}/estimate\"\nstatus-service = \"{tag}/status\"\n"
+        );
+        let path = dir.join("console.toml");
+        std::fs::write(&path, &cfg).unwrap();
+        let loaded = rtobd::config::Config::load(&path).unwrap_or_else(|e| panic!("console: {e}"));
+        assert_eq!((loaded.axes.len(), loaded.bus.interfaces.len()), (28, 4));
+        // Simulated time frozen without SYNC (as for the arms): in the emulated VM the 28
+        // joints cost more than real time. 500 us substeps there (the joints' smallest
+        // time constant is 1.3 ms; RK4 is stable up to 2.8 of them).
+        let (free_run, frozen) = ("free-run-after-ms = 2000\n", "free-run-after-ms = 60000\n");
+        let mut keys = SIM_CLOCK.replace(free_run, frozen);
+        if in_vm() {
+            keys += "substep-us = 500.0\n";
+        }
+        let _sim = Sim::start_on(&keys, &path, None);
+        let rtobd =
+            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
+        let mut cmd = Process::new(rtobd);
+        cmd.arg("--config").arg(&path);
+        let t_start = Instant::now();
+        let mut d = Rtobd(ChildProcess::spawn(cmd, socket));
+        d.wait_for("mode idle -> bilateral", Duration::from_secs(120));
+        // The loop's cycles from `rtobctl stats` (bounded wait for its first status: the
+        // mode changes as soon as every drive is enabled, which can precede it).
+        let cycles = |d: &Rtobd| -> u64 {
+            let end = Instant::now() + Duration::from_secs(60);
+            loop {
+                let stats = d.ctl("stats");
+                if let Some(c) = stats
+                    .lines()
+                    .find_map(|l| l.strip_prefix("cycles: "))
+                    .and_then(|v| v.trim().parse().ok())
+                {
+                    return c;
+                }
+                assert!(Instant::now() < end, "no cycles in {stats}");
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        };
+        let c0 = cycles(&d);
+        // Two seconds of the loop's cycles, bounded in host time (the VM is slow).
+        let end = Instant::now() + Duration::from_secs(120);
+        while cycles(&d) < c0 + 2 * rate_hz && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        let status = d.ctl("status");
+        let stats = d.ctl("stats");
+        assert!(
+            status.contains("mode: bilateral") && status.contains("faults: none"),
+            "{status}\n{stats}"
+        );
+        assert!(cycles(&d) >= c0 + 2 * rate_hz, "the loop stalled\n{stats}");
+        for name in ["base", "left", "right", "wrists"] {
+            let line = stats
+                .lines()
+                .find(|l| l.starts_with(&format!("bus {name}:")))
+                .unwrap_or_else(|| panic!("no counters of bus {name}\n{stats}"));
+            let received: u64 = line
+                .split("received ")
+                .nth(1)
+                .and_then(|r| r.split(',').next())
+                .and_then(|v| v.trim().parse().ok())
+                .unwrap_or_else(|| panic!("{line}"));
+            assert!(received > 2 * rate_hz, "{line}");
+            assert!(
+                line.contains("send failures 0,") && line.contains("error frames 0,"),
+                "{line}"
+            );
+            // The socket's own counters: the Damiao buses carry CAN FD frames, the
+            // CiA 402 bus none.
+            let socket = stats
+                .lines()
+                .find(|l| l.starts_with(&format!("bus {name} socket:")))
+                .unwrap_or_else(|| panic!("no socket counters of bus {name}\n{stats}"));
+            let fd_sent: u64 = socket
+                .split("CAN FD frames sent ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("{socket}"));
+            assert_eq!(fd_sent > 0, name != "base", "{socket}");
+            assert!(socket.contains("FD sends refused 0,"), "{socket}");
+        }
+        eprintln!(
+            "console over vcan: bilateral on 4 buses after {:.1} s of host time; {}",
+            t_start.elapsed().as_secs_f64(),
+            stats
+                .lines()
+                .filter(|l| l.starts_with("cycles")
+                    || l.starts_with("overruns")
+                    || l.starts_with("missed feedback")
+                    || l.starts_with("compute time"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(d.0.child.id() as i32, libc::SIGTERM) };
+        d.wait_for("stopped: drives disabled", Duration::from_secs(60));
+        assert!(d.0.child.wait().unwrap().success());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

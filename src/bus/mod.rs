@@ -29,7 +29,9 @@ pub use load::{
 };
 pub use sdo_client::{run_sdo_plan, sdo_transfer, SdoTransferError};
 pub use sim::{SimBus, SimBusMode, SimPort};
-pub use socketcan::{restart_interface, SocketCanBus, SocketCanConfig, SocketCanStats};
+pub use socketcan::{
+    restart_interface, wait_any_readable, SocketCanBus, SocketCanConfig, SocketCanStats,
+};
 
 use crate::drive::CanFrame;
 pub use rtobd_core::wire::MAX_BUSES;
@@ -125,6 +127,12 @@ pub trait BusSet {
 
     /// Run `job` with bus `bus` as a single [`CanBus`] (configuration time: SDO bring-up).
     fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn CanBus));
+
+    /// The socket's own counters of bus `bus` (FD frames, error classes, refusals); None
+    /// where there is no socket (the simulated bus). Real-time safe (a copy).
+    fn socket_stats(&self, _bus: usize) -> Option<SocketCanStats> {
+        None
+    }
 }
 
 /// One bus is a set of one.
@@ -150,6 +158,9 @@ impl BusSet for SocketCanBus {
     }
     fn with_bus(&mut self, _bus: usize, job: &mut dyn FnMut(&mut dyn CanBus)) {
         job(self)
+    }
+    fn socket_stats(&self, _bus: usize) -> Option<SocketCanStats> {
+        Some(self.stats())
     }
 }
 
@@ -177,5 +188,8 @@ impl BusSet for Vec<SocketCanBus> {
     }
     fn with_bus(&mut self, bus: usize, job: &mut dyn FnMut(&mut dyn CanBus)) {
         job(&mut self[bus])
+    }
+    fn socket_stats(&self, bus: usize) -> Option<SocketCanStats> {
+        Some(self[bus].stats())
     }
 }

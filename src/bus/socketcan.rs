@@ -210,33 +210,7 @@ impl SocketCanBus {
 
     /// Wait until readable or the deadline; true when readable.
     fn wait_readable(&self, deadline_ns: u64) -> Result<bool, BusReceiveError> {
-        let now = monotonic_now_ns();
-        let wait = deadline_ns.saturating_sub(now);
-        let ts = libc::timespec {
-            tv_sec: (wait / 1_000_000_000) as libc::time_t,
-            tv_nsec: (wait % 1_000_000_000) as libc::c_long,
-        };
-        let mut pfd = libc::pollfd {
-            fd: self.fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
-        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        if rc < 0 {
-            let e = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
-            return if e == libc::EINTR {
-                Ok(false)
-            } else {
-                Err(BusReceiveError::Os(e))
-            };
-        }
-        if pfd.revents & (libc::POLLERR | libc::POLLHUP | libc::POLLNVAL) != 0
-            && pfd.revents & libc::POLLIN == 0
-        {
-            return Err(BusReceiveError::InterfaceDown);
-        }
-        Ok(rc > 0)
+        wait_any_readable(std::slice::from_ref(self), deadline_ns)
     }
 
     /// Read one raw frame.
@@ -429,6 +403,56 @@ impl CanBus for SocketCanBus {
     fn sleep_until(&mut self, t_ns: u64) {
         sleep_until_ns(t_ns);
     }
+}
+
+/// Wait until one of `buses` (at most [`super::MAX_BUSES`]) has a frame to read, or
+/// until `deadline_ns` on CLOCK_MONOTONIC: one `ppoll` over all their sockets. True when
+/// one is readable; an interface gone down is an error. Real-time safe (the poll set is
+/// on the stack). What a process serving several buses at once waits with (vcan-sim).
+pub fn wait_any_readable(
+    buses: &[SocketCanBus],
+    deadline_ns: u64,
+) -> Result<bool, BusReceiveError> {
+    assert!(buses.len() <= super::MAX_BUSES, "at most MAX_BUSES sockets");
+    let now = monotonic_now_ns();
+    let wait = deadline_ns.saturating_sub(now);
+    let ts = libc::timespec {
+        tv_sec: (wait / 1_000_000_000) as libc::time_t,
+        tv_nsec: (wait % 1_000_000_000) as libc::c_long,
+    };
+    let mut fds = [libc::pollfd {
+        fd: -1,
+        events: libc::POLLIN,
+        revents: 0,
+    }; super::MAX_BUSES];
+    for (p, b) in fds.iter_mut().zip(buses) {
+        p.fd = b.fd();
+    }
+    // SAFETY: `buses.len()` valid pollfds, a valid timespec, no signal mask.
+    let rc = unsafe {
+        libc::ppoll(
+            fds.as_mut_ptr(),
+            buses.len() as libc::nfds_t,
+            &ts,
+            std::ptr::null(),
+        )
+    };
+    if rc < 0 {
+        let e = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
+        return if e == libc::EINTR {
+            Ok(false)
+        } else {
+            Err(BusReceiveError::Os(e))
+        };
+    }
+    let gone = fds[..buses.len()].iter().any(|p| {
+        p.revents & (libc::POLLERR | libc::POLLHUP | libc::POLLNVAL) != 0
+            && p.revents & libc::POLLIN == 0
+    });
+    if gone {
+        return Err(BusReceiveError::InterfaceDown);
+    }
+    Ok(rc > 0)
 }
 
 /// Restart a bus-off CAN controller over netlink (needs CAP_NET_ADMIN), as `ip link set

@@ -249,23 +249,24 @@ fn entry(key: &str, raw: &RawBus) -> Result<(Shared, BusInterface)> {
         )
     })? as u32;
     let fd = raw.fd.unwrap_or(false);
-    let data_bitrate_bps =
-        match raw.data_bitrate {
-            None => None,
-            Some(_) if !fd => return Err(ConfigError::new(
+    let data_bitrate_bps = match raw.data_bitrate {
+        None => None,
+        Some(_) if !fd => {
+            return Err(ConfigError::new(
                 p("data-bitrate"),
                 format!(
                     "is set but {key}.fd = false; set fd = true for CAN FD, or remove data-bitrate"
                 ),
-            )),
-            Some(v) => Some(int(
-                &p("data-bitrate"),
-                v,
-                i64::from(bitrate_bps),
-                8_000_000,
-                "the FD data phase runs at least at the nominal bitrate and at most 8 Mbit/s",
-            )? as u32),
-        };
+            ))
+        }
+        Some(v) => Some(int(
+            &p("data-bitrate"),
+            v,
+            i64::from(bitrate_bps),
+            8_000_000,
+            "the FD data phase runs at least at the nominal bitrate and at most 8 Mbit/s",
+        )? as u32),
+    };
     let bit_rate_switch = match (raw.bit_rate_switch, fd, data_bitrate_bps) {
         (None, _, d) => d.is_some(),
         (Some(_), false, _) => {

@@ -131,6 +131,7 @@ impl AxisSettings {
         let s = &self.sim;
         PlantConfig {
             current_lag_s: s.current_lag_s,
+            max_substep_s: s.substep_s,
             current_noise_std_a: s.current_noise_std_a,
             quantise_encoder: s.quantise_encoder,
             initial_theta_rad: s.initial_theta_rad,

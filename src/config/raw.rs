@@ -321,6 +321,7 @@ pub struct RawSim {
     pub friction: Option<RawFriction>,
     pub quantise_encoder: Option<bool>,
     pub current_lag_ms: Option<f64>,
+    pub substep_us: Option<f64>,
     pub current_noise_std_a: Option<f64>,
     pub initial_theta_rad: Option<f64>,
     pub seed: Option<i64>,

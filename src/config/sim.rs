@@ -33,6 +33,8 @@ pub struct SimSettings {
     pub quantise_encoder: bool,
     /// Current-loop time constant, s (0 = ideal current source).
     pub current_lag_s: f64,
+    /// Longest RK4 substep of the joint's integration, s.
+    pub substep_s: f64,
     pub current_noise_std_a: f64,
     pub initial_theta_rad: f64,
     pub seed: u64,
@@ -195,6 +197,17 @@ pub fn sim(
             .map_or(Ok(FrictionParams::NONE), |f| friction(&k("friction"), f))?,
         quantise_encoder: raw.quantise_encoder.unwrap_or(true),
         current_lag_s: nn("current-lag-ms", raw.current_lag_ms, "ms")? * 1e-3,
+        substep_s: real_or(&k("substep-us"), raw.substep_us, 10.0, |p, v| {
+            real(
+                p,
+                v,
+                Included(1.0),
+                Included(1000.0),
+                "us",
+                "give the integration substep in us, 1 to 1000: about a tenth of the \
+                 joint's fastest time constant (10 for the paper's joint, J = 2.5e-5 kg*m^2)",
+            )
+        })? / 1e6,
         current_noise_std_a: nn("current-noise-std-a", raw.current_noise_std_a, "A")?,
         initial_theta_rad,
         seed: raw.seed.map_or(Ok(default_seed), |v| {

@@ -250,3 +250,38 @@ fn load_and_lookup_name_the_file() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// config/console.toml: 28 axes on four buses, each bus's load as the arithmetic in its
+/// header says (compact CiA 402 on the classic bus, Damiao CAN FD with BRS on three).
+#[test]
+fn the_console_fills_four_buses_as_its_header_says() {
+    let c = Config::load(shipped("console.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+    let per_bus: Vec<(String, usize, u32)> = c
+        .bus
+        .interfaces
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let n = c.axes.iter().filter(|a| a.bus == k).count();
+            (
+                b.name.clone(),
+                n,
+                (c.bus_load[k].utilisation * 1e4).round() as u32,
+            )
+        })
+        .collect();
+    let want = [
+        ("base", 4, 9750),
+        ("left", 8, 8928),
+        ("right", 8, 8928),
+        ("wrists", 8, 8928),
+    ];
+    assert_eq!(per_bus, want.map(|(n, a, u)| (n.to_owned(), a, u)).to_vec());
+    let cia402 = c
+        .axes
+        .iter()
+        .filter(|a| a.protocol == ProtocolKind::Cia402Cst)
+        .count();
+    assert_eq!((c.axes.len(), cia402, c.pairs.len()), (28, 4, 14));
+}

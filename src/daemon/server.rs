@@ -210,6 +210,21 @@ impl SharedStatus {
                 b.bus_off_events,
                 if b.bus_off { " (off now)" } else { "" }
             ));
+            if let Some(c) = b.socket {
+                text.push_str(&format!(
+                    "bus {name} socket: CAN FD frames sent {} received {} (error-passive senders {}), \
+                     FD sends refused {}, protocol errors {} ({} in FD data-phase fields), \
+                     transmit queue full {}, unsupported frames {}\n",
+                    c.fd_frames_sent,
+                    c.fd_frames_received,
+                    c.fd_esi_frames,
+                    c.fd_send_refused,
+                    c.protocol_errors,
+                    c.data_phase_protocol_errors,
+                    c.tx_queue_full,
+                    c.unsupported_frames
+                ));
+            }
         }
         text
     }

@@ -184,6 +184,9 @@ pub struct BusCounters {
     pub bus_off_events: u64,
     /// The bus is off now.
     pub bus_off: bool,
+    /// The socket's own counters (FD frames, protocol errors, refusals), read at every
+    /// status; None on the simulated bus.
+    pub socket: Option<crate::bus::SocketCanStats>,
 }
 
 /// The operator-facing state of bilateral control, reported with the status.
@@ -768,6 +771,9 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
             .cycles
             .is_multiple_of(self.config.status_every.max(1))
         {
+            for k in 0..self.stats.bus_count {
+                self.stats.buses[k].socket = self.bus.socket_stats(k);
+            }
             let control = ControlState {
                 clutch_engaged: self.controller.clutch(),
                 handed_off_pairs: self.controller.handed_off_mask(),

@@ -21,15 +21,16 @@ pub struct SimConfig {
     /// The rtobd configuration whose axes are simulated (relative to this file's
     /// directory); unset: the shipped simulation configuration.
     pub robot: Option<PathBuf>,
-    /// SocketCAN interface; unset: the robot's `bus.interface` when its bus is
-    /// SocketCAN, else vcan0.
+    /// SocketCAN interface of a one-bus robot; unset: the robot's `bus.interface` when
+    /// its bus is SocketCAN, else vcan0. A robot with several buses is simulated on its
+    /// own interfaces (SocketCAN), or on vcan0, vcan1, ... (simulated buses).
     pub interface: Option<String>,
     /// Physics / timer tick, us.
     pub step_us: u64,
-    /// Largest RK4 integration substep of the plants, us (10 us resolves the current
-    /// and stiction dynamics finely; a slow host, e.g. an emulated VM, that cannot
-    /// simulate in real time needs coarser steps).
-    pub substep_us: f64,
+    /// Largest RK4 integration substep of every plant, us; unset: each axis's own
+    /// `[axis.sim] substep-us` (a slow host, e.g. an emulated VM, that cannot simulate
+    /// in real time needs coarser steps).
+    pub substep_us: Option<f64>,
     /// iceoryx2 service for ground truth; empty disables it.
     pub truth_service: String,
     /// Whose time the plants follow: the host's, or the master's SYNC.
@@ -65,7 +66,7 @@ impl Default for SimConfig {
             robot: None,
             interface: None,
             step_us: 100,
-            substep_us: 10.0,
+            substep_us: None,
             truth_service: "vcan-sim/truth".into(),
             clock: ClockKind::Wall,
             sync_period_us: None,
@@ -84,12 +85,23 @@ pub struct DriveName {
     pub node_id: u8,
 }
 
+/// One simulated bus: the interface and whether it is CAN FD (the robot's `fd`: open a
+/// CAN FD socket, so that the simulated Damiao motors receive the master's FD frames and
+/// answer them in FD).
+pub struct SimInterface {
+    pub interface: String,
+    pub fd: bool,
+}
+
 /// What [`SimConfig::build`] produces.
 pub struct Simulation {
-    pub interface: String,
-    /// The robot's `bus.fd`: open a CAN FD socket, so that the simulated Damiao motors
-    /// receive the master's FD frames and answer them in FD.
-    pub fd: bool,
+    /// The robot's buses, in its order.
+    pub buses: Vec<SimInterface>,
+    /// The bus of each drive.
+    pub drive_bus: Vec<usize>,
+    /// The bus whose SYNC advances a sync-locked clock (the first with a CiA 402 axis:
+    /// the master sends one SYNC per bus per cycle, and one of them is the period).
+    pub sync_bus: Option<usize>,
     /// One per axis, in the robot's order; `names[i]` names `drives[i]`.
     pub drives: Vec<Box<dyn SimDrive + Send>>,
     pub names: Vec<DriveName>,
@@ -142,9 +154,10 @@ impl SimConfig {
             "must be within 10..=10000 us",
         )?;
         check(
-            self.substep_us.is_finite() && (1.0..=200.0).contains(&self.substep_us),
+            self.substep_us
+                .is_none_or(|s| s.is_finite() && (1.0..=1000.0).contains(&s)),
             "substep-us",
-            "must be within 1..=200 us",
+            "must be within 1..=1000 us",
         )?;
         check(
             self.realtime_priority.is_none_or(|p| (1..=99).contains(&p)),
@@ -177,7 +190,9 @@ impl SimConfig {
         let mut drives = Vec::with_capacity(configs.len());
         let mut names = Vec::with_capacity(configs.len());
         for (mut config, axis) in configs.into_iter().zip(&robot.axes) {
-            config.plant_mut().max_substep_s = self.substep_us * 1e-6;
+            if let Some(s) = self.substep_us {
+                config.plant_mut().max_substep_s = s / 1e6;
+            }
             names.push(DriveName {
                 name: axis.name.clone(),
                 node_id: config.node_id(),
@@ -189,14 +204,36 @@ impl SimConfig {
             );
         }
         let arms = rtobd::daemon::setup::simulated_arms(&robot, &mut drives)?;
-        let interface = match (&self.interface, robot.bus.kind) {
-            (Some(i), _) => i.clone(),
-            (None, BusKind::Socketcan) => robot.bus.interfaces[0].interface.clone(),
-            (None, _) => "vcan0".to_owned(),
-        };
+        let several = robot.bus.interfaces.len() > 1;
+        check(
+            !several || self.interface.is_none(),
+            "interface",
+            "the robot has several buses, each simulated on its own interface: give them in \
+             the robot's [[bus]] entries (kind = \"socketcan\"), not here",
+        )?;
+        let buses = robot
+            .bus
+            .interfaces
+            .iter()
+            .enumerate()
+            .map(|(k, b)| SimInterface {
+                interface: match (&self.interface, robot.bus.kind) {
+                    (Some(i), _) => i.clone(),
+                    (None, BusKind::Socketcan) => b.interface.clone(),
+                    (None, _) => format!("vcan{k}"),
+                },
+                fd: b.fd,
+            })
+            .collect();
+        let sync_bus = robot
+            .axes
+            .iter()
+            .find(|a| a.protocol == ProtocolKind::Cia402Cst)
+            .map(|a| a.bus);
         Ok(Simulation {
-            interface,
-            fd: robot.bus.interfaces[0].fd,
+            buses,
+            drive_bus: robot.axes.iter().map(|a| a.bus).collect(),
+            sync_bus,
             drives,
             names,
             arms,
@@ -220,7 +257,11 @@ mod tests {
     #[test]
     fn without_a_robot_the_shipped_simulation_is_simulated_on_vcan0() {
         let sim = SimConfig::default().build().unwrap();
-        assert_eq!(sim.interface, "vcan0");
+        assert_eq!(sim.buses.len(), 1);
+        assert_eq!(
+            (sim.buses[0].interface.as_str(), sim.sync_bus),
+            ("vcan0", Some(0))
+        );
         let ids: Vec<(&str, u8)> = sim
             .names
             .iter()
@@ -265,14 +306,17 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        assert_eq!(sim.interface, "vcan3", "the robot's interface");
-        assert!(!sim.fd, "the robot's bus.fd");
+        assert_eq!(sim.buses[0].interface, "vcan3", "the robot's interface");
+        assert!(!sim.buses[0].fd, "the robot's bus.fd");
         assert_eq!(sim.drives.len(), 2);
         let sim = SimConfig::from_toml("robot = \"robot.toml\"\ninterface = \"vcan1\"\n", &dir)
             .unwrap()
             .build()
             .unwrap();
-        assert_eq!(sim.interface, "vcan1", "the simulator's own key wins");
+        assert_eq!(
+            sim.buses[0].interface, "vcan1",
+            "the simulator's own key wins"
+        );
         std::fs::write(
             dir.join("bad.toml"),
             robot.replace("node-id = 2", "node-id = 200"),
@@ -323,7 +367,10 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        assert_eq!(sim.interface, "vcan0", "a sim robot: the default interface");
+        assert_eq!(
+            sim.buses[0].interface, "vcan0",
+            "a sim robot: the default interface"
+        );
         assert_eq!((sim.drives.len(), sim.arms.len()), (3, 1));
         assert!(sim
             .drives
@@ -337,8 +384,8 @@ mod tests {
         let e = SimConfig::from_toml("node-id = 3\n", Path::new(".")).unwrap_err();
         assert!(e.to_string().contains("node-id"), "{e}");
         assert_eq!(
-            error("substep-us = 500.0\n"),
-            "substep-us: must be within 1..=200 us"
+            error("substep-us = 5000.0\n"),
+            "substep-us: must be within 1..=1000 us"
         );
         assert_eq!(
             parse("substep-us = 100.0\n").build().unwrap().drives.len(),
@@ -356,5 +403,60 @@ mod tests {
                 free_run_after_us: 500_000
             }
         );
+    }
+
+    /// A robot on several buses: each simulated on its own interface, every drive on its
+    /// axis's bus, SYNC counted on the first bus with a CiA 402 axis.
+    #[test]
+    fn a_console_is_simulated_on_its_four_buses() {
+        let dir = std::env::temp_dir().join(format!("vcan-sim-console-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let console = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/console.toml"),
+        )
+        .unwrap();
+        std::fs::write(dir.join("console.toml"), &console).unwrap();
+        let sim = SimConfig::from_toml("robot = \"console.toml\"\n", &dir)
+            .unwrap()
+            .build()
+            .unwrap();
+        let buses: Vec<(&str, bool)> = sim
+            .buses
+            .iter()
+            .map(|b| (b.interface.as_str(), b.fd))
+            .collect();
+        assert_eq!(
+            buses,
+            [
+                ("vcan0", false),
+                ("vcan1", true),
+                ("vcan2", true),
+                ("vcan3", true)
+            ]
+        );
+        assert_eq!(sim.drives.len(), 28);
+        assert_eq!(sim.sync_bus, Some(0), "the CiA 402 axes are on bus 0");
+        assert_eq!(&sim.drive_bus[..8], &[1, 1, 1, 1, 1, 1, 1, 2]);
+        let socketcan = console.replace(
+            "kind = \"sim\"\nsim-mode = \"paced\"",
+            "kind = \"socketcan\"",
+        );
+        std::fs::write(dir.join("hw.toml"), socketcan).unwrap();
+        let sim = SimConfig::from_toml("robot = \"hw.toml\"\n", &dir)
+            .unwrap()
+            .build()
+            .unwrap();
+        assert_eq!(sim.buses[3].interface, "can3", "the robot's own interfaces");
+        let e = SimConfig::from_toml("robot = \"hw.toml\"\ninterface = \"vcan0\"\n", &dir)
+            .unwrap()
+            .build()
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.starts_with("interface: the robot has several buses"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

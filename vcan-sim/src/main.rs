@@ -5,7 +5,9 @@
 mod config;
 
 use config::{DriveName, SimConfig, Simulation};
-use rtobd::bus::{monotonic_now_ns, BusEvent, CanBus, SocketCanBus, SocketCanConfig};
+use rtobd::bus::{
+    monotonic_now_ns, wait_any_readable, BusEvent, CanBus, SocketCanBus, SocketCanConfig,
+};
 use rtobd::drive::cia402::nmt::decode_sync;
 use rtobd::ipc::truth::{DriveTruthSample, TruthPublisher, TruthSample, MAX_TRUTH_DRIVES};
 use rtobd::sim::drive::FrameQueue;
@@ -26,9 +28,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// as the daemon's in-process simulated bus builds them. Without one: the shipped
 /// simulation configuration (CiA 402 nodes 1, hand-driven, and 2).
 ///
-/// Simulator keys of the `--config` file: robot, interface (default: the robot's
-/// `bus.interface` for a SocketCAN robot, else vcan0), step-us, substep-us (plant RK4 step,
-/// default 10), truth-service, clock = wall | sync-locked (one SYNC period of physics per
+/// A robot on several buses (`[[bus]]`) is simulated on all of them at once, one socket
+/// per bus polled together: its SocketCAN interfaces, or vcan0, vcan1, ... for simulated
+/// buses; each drive on its axis's bus.
+///
+/// Simulator keys of the `--config` file: robot, interface (one-bus robots; default: the
+/// robot's `bus.interface` for a SocketCAN robot, else vcan0), step-us, substep-us (plant
+/// RK4 step of every joint, default each axis's `[axis.sim] substep-us`), truth-service, clock = wall | sync-locked (one SYNC period of physics per
 /// SYNC received, whatever the host's speed), sync-period-us (default: the master's
 /// 0x1006), free-run-after-ms (sync-locked: host time without SYNC after which time follows
 /// the host, default 500), realtime-priority (SCHED_FIFO 1..=99), cpu-affinity.
@@ -105,18 +111,25 @@ fn main() -> anyhow::Result<()> {
     };
     let print = cli.print;
     let Simulation {
-        interface,
-        fd,
+        buses: interfaces,
+        drive_bus,
+        sync_bus,
         mut drives,
         names,
         mut arms,
     } = cfg.build()?;
-    let mut bus = SocketCanBus::open(&SocketCanConfig {
-        interface: interface.clone(),
-        fd,
-        receive_ids: Vec::new(),
-        kernel_timestamps: true,
-    })?;
+    let mut buses = interfaces
+        .iter()
+        .map(|i| {
+            SocketCanBus::open(&SocketCanConfig {
+                interface: i.interface.clone(),
+                fd: i.fd,
+                receive_ids: Vec::new(),
+                kernel_timestamps: true,
+            })
+            .map_err(|e| anyhow::anyhow!("{}: {e}", i.interface))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // SAFETY: the action only stores to an atomic, which is async-signal-safe.
         unsafe { signal_hook::low_level::register(sig, || STOP.store(true, Ordering::SeqCst)) }?;
@@ -153,13 +166,26 @@ fn main() -> anyhow::Result<()> {
     }
     // Ready (tests wait for this line): socket open, truth service up, scheduling set.
     eprintln!(
-        "vcan-sim: {} drive(s) on {}{} ({}), tick {} us, clock {:?}",
+        "vcan-sim: {} drive(s) on {} ({}), tick {} us, clock {:?}",
         drives.len(),
-        interface,
-        if fd { " (CAN FD)" } else { "" },
+        interfaces
+            .iter()
+            .map(|i| format!("{}{}", i.interface, if i.fd { " (CAN FD)" } else { "" }))
+            .collect::<Vec<_>>()
+            .join(", "),
         names
             .iter()
-            .map(|d| format!("{} = node {}", d.name, d.node_id))
+            .zip(&drive_bus)
+            .map(|(d, &b)| {
+                if interfaces.len() > 1 {
+                    format!(
+                        "{} = node {} on {}",
+                        d.name, d.node_id, interfaces[b].interface
+                    )
+                } else {
+                    format!("{} = node {}", d.name, d.node_id)
+                }
+            })
             .collect::<Vec<_>>()
             .join(", "),
         cfg.step_us,
@@ -176,39 +202,49 @@ fn main() -> anyhow::Result<()> {
         if duration_ns.is_some_and(|d| now - origin >= d) {
             break;
         }
-        // Frames until the next tick: every drive sees every frame, replies go out at once.
-        while let Ok(Some(ev)) = bus.receive(next) {
-            if let BusEvent::Frame(rx) = ev {
-                let host_us = rx.timestamp_ns / 1000;
-                let t_us = if decode_sync(&rx.frame).is_ok() {
-                    let period_us = cfg.sync_period_us.unwrap_or_else(|| {
-                        match drives.iter().map(|d| d.sync_period_us()).find(|&p| p > 0) {
-                            Some(p) => p,
-                            None => DEFAULT_SYNC_PERIOD_US,
-                        }
-                    });
-                    clock.on_sync(host_us, period_us)
-                } else {
-                    clock.at(host_us)
-                };
-                for arm in &mut arms {
-                    arm.sync(t_us, &mut drives);
+        // Frames until the next tick, from every bus: each drive sees every frame of its
+        // bus, and its replies go out on it at once. What is queued is always read, also
+        // when the tick is already due (a simulator behind real time must still answer).
+        loop {
+            for (k, bus) in buses.iter_mut().enumerate() {
+                while let Ok(Some(ev)) = bus.receive(0) {
+                    let BusEvent::Frame(rx) = ev else { continue };
+                    let host_us = rx.timestamp_ns / 1000;
+                    // The master sends a SYNC on every CiA 402 bus per cycle: one of
+                    // them is the period.
+                    let t_us = if decode_sync(&rx.frame).is_ok() && sync_bus == Some(k) {
+                        let period_us = cfg.sync_period_us.unwrap_or_else(|| {
+                            match drives.iter().map(|d| d.sync_period_us()).find(|&p| p > 0) {
+                                Some(p) => p,
+                                None => DEFAULT_SYNC_PERIOD_US,
+                            }
+                        });
+                        clock.on_sync(host_us, period_us)
+                    } else {
+                        clock.at(host_us)
+                    };
+                    for arm in &mut arms {
+                        arm.sync(t_us, &mut drives);
+                    }
+                    for (d, _) in drives.iter_mut().zip(&drive_bus).filter(|(_, &b)| b == k) {
+                        q.clear();
+                        d.receive(t_us, &rx.frame, &mut q);
+                        send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
+                    }
                 }
-                for d in drives.iter_mut() {
-                    q.clear();
-                    d.receive(t_us, &rx.frame, &mut q);
-                    send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
-                }
+            }
+            if monotonic_now_ns() >= next || !matches!(wait_any_readable(&buses, next), Ok(true)) {
+                break;
             }
         }
         let t_us = clock.at(monotonic_now_ns() / 1000);
         for arm in &mut arms {
             arm.sync(t_us, &mut drives);
         }
-        for d in drives.iter_mut() {
+        for (d, &k) in drives.iter_mut().zip(&drive_bus) {
             q.clear();
             d.advance(t_us, &mut q);
-            send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
+            send_errors += u64::from(buses[k].send(q.as_slice()).1.is_err());
         }
         if let Some((publisher, sample)) = truth.as_mut() {
             if t_us >= last_truth + 1000 {
