@@ -157,6 +157,8 @@ fn main() -> anyhow::Result<()> {
     };
     let mut last_truth = 0u64;
     let mut q = FrameQueue::default();
+    // Frames read in one pass over the buses (reused: no allocation once it has grown).
+    let mut pending: Vec<(u64, usize, rtobd::drive::CanFrame)> = Vec::with_capacity(256);
     // Real-time scheduling (and memory locking, which can take a while) before saying
     // ready: from the ready line on, the drives answer at once.
     let mut sched_refusals = Vec::new();
@@ -205,32 +207,41 @@ fn main() -> anyhow::Result<()> {
         // Frames until the next tick, from every bus: each drive sees every frame of its
         // bus, and its replies go out on it at once. What is queued is always read, also
         // when the tick is already due (a simulator behind real time must still answer).
+        // The queued frames of all buses are handled in the order they were sent (their
+        // kernel timestamps): a simulator that fell behind must not take the next cycle's
+        // SYNC on one bus before this cycle's commands on another.
         loop {
+            pending.clear();
             for (k, bus) in buses.iter_mut().enumerate() {
                 while let Ok(Some(ev)) = bus.receive(0) {
-                    let BusEvent::Frame(rx) = ev else { continue };
-                    let host_us = rx.timestamp_ns / 1000;
-                    // The master sends a SYNC on every CiA 402 bus per cycle: one of
-                    // them is the period.
-                    let t_us = if decode_sync(&rx.frame).is_ok() && sync_bus == Some(k) {
-                        let period_us = cfg.sync_period_us.unwrap_or_else(|| {
-                            match drives.iter().map(|d| d.sync_period_us()).find(|&p| p > 0) {
-                                Some(p) => p,
-                                None => DEFAULT_SYNC_PERIOD_US,
-                            }
-                        });
-                        clock.on_sync(host_us, period_us)
-                    } else {
-                        clock.at(host_us)
-                    };
-                    for arm in &mut arms {
-                        arm.sync(t_us, &mut drives);
+                    if let BusEvent::Frame(rx) = ev {
+                        pending.push((rx.timestamp_ns, k, rx.frame));
                     }
-                    for (d, _) in drives.iter_mut().zip(&drive_bus).filter(|(_, &b)| b == k) {
-                        q.clear();
-                        d.receive(t_us, &rx.frame, &mut q);
-                        send_errors += u64::from(bus.send(q.as_slice()).1.is_err());
-                    }
+                }
+            }
+            pending.sort_by_key(|&(t, k, _)| (t, k));
+            for &(timestamp_ns, k, frame) in &pending {
+                let host_us = timestamp_ns / 1000;
+                // The master sends a SYNC on every CiA 402 bus per cycle: one of them is
+                // the period.
+                let t_us = if decode_sync(&frame).is_ok() && sync_bus == Some(k) {
+                    let period_us = cfg.sync_period_us.unwrap_or_else(|| {
+                        match drives.iter().map(|d| d.sync_period_us()).find(|&p| p > 0) {
+                            Some(p) => p,
+                            None => DEFAULT_SYNC_PERIOD_US,
+                        }
+                    });
+                    clock.on_sync(host_us, period_us)
+                } else {
+                    clock.at(host_us)
+                };
+                for arm in &mut arms {
+                    arm.sync(t_us, &mut drives);
+                }
+                for (d, _) in drives.iter_mut().zip(&drive_bus).filter(|(_, &b)| b == k) {
+                    q.clear();
+                    d.receive(t_us, &frame, &mut q);
+                    send_errors += u64::from(buses[k].send(q.as_slice()).1.is_err());
                 }
             }
             if monotonic_now_ns() >= next || !matches!(wait_any_readable(&buses, next), Ok(true)) {
