@@ -912,6 +912,15 @@ mod daemon_over_vcan {
         arm_holds_over_vcan("slave-7dof", &ratios, 2e-3);
     }
 
+    /// The number right after `label` in `line` (`rtobctl stats` text).
+    fn number_after(line: &str, label: &str) -> u64 {
+        line.split(label)
+            .nth(1)
+            .and_then(|r| r.split([' ', ',']).next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no number after {label:?} in {line}"))
+    }
+
     /// The whole console (config/console.toml: 28 axes, 14 pairs, CiA 402 with compact
     /// PDOs on vcan0, Damiao motors over CAN FD with BRS on vcan1-vcan3) over four vcan
     /// interfaces, one vcan-sim process simulating all four buses: the daemon brings up the
@@ -1023,12 +1032,7 @@ mod daemon_over_vcan {
                 .lines()
                 .find(|l| l.starts_with(&format!("bus {name}:")))
                 .unwrap_or_else(|| panic!("no counters of bus {name}\n{stats}"));
-            let received: u64 = line
-                .split("received ")
-                .nth(1)
-                .and_then(|r| r.split(',').next())
-                .and_then(|v| v.trim().parse().ok())
-                .unwrap_or_else(|| panic!("{line}"));
+            let received = number_after(line, "received ");
             assert!(received > 2 * rate_hz, "{line}");
             assert!(
                 line.contains("send failures 0,") && line.contains("error frames 0,"),
@@ -1040,12 +1044,7 @@ mod daemon_over_vcan {
                 .lines()
                 .find(|l| l.starts_with(&format!("bus {name} socket:")))
                 .unwrap_or_else(|| panic!("no socket counters of bus {name}\n{stats}"));
-            let fd_sent: u64 = socket
-                .split("CAN FD frames sent ")
-                .nth(1)
-                .and_then(|r| r.split(' ').next())
-                .and_then(|v| v.parse().ok())
-                .unwrap_or_else(|| panic!("{socket}"));
+            let fd_sent = number_after(socket, "CAN FD frames sent ");
             assert_eq!(fd_sent > 0, name != "base", "{socket}");
             assert!(socket.contains("FD sends refused 0,"), "{socket}");
         }

@@ -7,9 +7,10 @@
 //!
 //! One thread serves every bus (docs/can.md, "Several buses"): the cycle sends on each
 //! in turn and then reads each in turn against one absolute deadline. The kernel queues
-//! (and timestamps) one bus's frames while another is read, so the exchange ends when
-//! the slowest bus has answered, as it would with `poll` over all sockets or a reader
-//! thread per bus, without their wake-ups and hand-offs.
+//! one bus's frames while another is read, so the exchange ends when the slowest bus has
+//! answered, as it would with `poll` over all sockets or a reader thread per bus, without
+//! their wake-ups and hand-offs. (A sample is stamped with its SYNC's time, not its
+//! receive time, so the reading order does not change what the estimators see.)
 
 mod clock;
 mod error_frame;

@@ -171,9 +171,9 @@ pub fn bus(raw: &RawBuses) -> Result<BusSettings> {
                     return Err(ConfigError::new(
                         format!("{key}.{k}"),
                         format!(
-                            "differs from {first_key}.{k}: one daemon runs all its buses with one \
-                             kind, simulation mode, drive clock and bring-up timeouts; give every \
-                             [[bus]] the same {k} (or leave it out of all)"
+                            "differs from {first_key}.{k} (a key left out takes its default): one \
+                             daemon runs all its buses with one kind, simulation mode, drive clock \
+                             and bring-up timeouts; give every [[bus]] the same {k}"
                         ),
                     ));
                 }

@@ -42,6 +42,46 @@ pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
     frames
 }
 
+/// Frames as (format, data bytes).
+pub type Frames = Vec<(FrameFormat, u8)>;
+
+/// One cycle's frames on a bus with CiA 402 axes, split by when they must travel: the
+/// feedback phase (SYNC and every TPDO) between the SYNC and the receive deadline, the
+/// command phase (every RPDO, and each MIT axis's command and reply) between the
+/// deadline and the next SYNC. The drives answer a SYNC at once and apply their RPDOs at
+/// the next one, so neither phase may spill into the other. None on a bus without CiA 402
+/// axes: there the MIT commands go out after the deadline and their replies are read in
+/// the next cycle's window, so the whole period serves them (the load check above).
+pub fn cycle_phases(axes: &[AxisSettings]) -> Option<(Frames, Frames)> {
+    if !axes.iter().any(|a| a.protocol == ProtocolKind::Cia402Cst) {
+        return None;
+    }
+    let std = FrameFormat::ClassicStandard;
+    let mut feedback = vec![(std, 0)];
+    let mut command = Vec::new();
+    for a in axes {
+        let format = match a.frame_kind {
+            FrameKind::Classic => std,
+            FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
+        };
+        match a.protocol {
+            ProtocolKind::Cia402Cst => {
+                for (channel, mapping) in a.pdo_mapping.pdos() {
+                    let f = (std, mapping.byte_len());
+                    if channel.is_rpdo() {
+                        command.push(f);
+                    } else {
+                        feedback.push(f);
+                    }
+                }
+            }
+            ProtocolKind::MitCubeMars => command.extend([(format, 8), (format, 6)]),
+            ProtocolKind::MitDamiao => command.extend([(format, 8), (format, 8)]),
+        }
+    }
+    Some((feedback, command))
+}
+
 /// Load of bus `index`'s axes (of `axes`, every axis) at its nominal bitrate (FD data
 /// phases with BRS at its `data-bitrate`); refuse above 100 %, warn above its
 /// `bus-load-warn`.
@@ -55,6 +95,7 @@ pub fn bus_load(
     axes: &[AxisSettings],
     period_s: f64,
     rate_hz: u32,
+    receive_fraction: f64,
     warnings: &mut Vec<String>,
 ) -> Result<BusLoad> {
     let bus = &buses.interfaces[index];
@@ -96,6 +137,46 @@ pub fn bus_load(
     } else {
         String::new()
     };
+    if let (Some((feedback, command)), false) = (cycle_phases(&axes), lockstep) {
+        let share = |frames: &[(FrameFormat, u8)]| {
+            BusLoad::of(
+                frames,
+                f64::from(bus.bitrate_bps),
+                f64::from(bus.data_phase_bitrate_bps()),
+                period_s,
+            )
+            .map(|l| l.utilisation)
+            .map_err(bad)
+        };
+        let (f, c) = (share(&feedback)?, share(&command)?);
+        let pct = |x: f64| num((x * 1000.0).round() / 10.0);
+        if f > receive_fraction || c > 1.0 - receive_fraction {
+            // A warning, not a refusal: the figures are worst case (every stuff bit), and
+            // vcan carries frames without bit time.
+            let fix = if f + c <= 1.0 {
+                format!(
+                    "set daemon.receive-deadline-fraction between {} and {}, or move axes to \
+                     another bus",
+                    num((f * 100.0).ceil() / 100.0),
+                    num(((1.0 - c) * 100.0).floor() / 100.0)
+                )
+            } else {
+                "move axes to another bus: the two phases do not fit one period".to_owned()
+            };
+            warnings.push(format!(
+                "the feedback phase (SYNC and {} TPDOs) takes {} % of the period, worst case, \
+                 and must end by the receive deadline at {} % (daemon.receive-deadline-fraction); \
+                 the command phase ({} frames) takes {} % and must fit the remaining {} %{on}: \
+                 late TPDOs are taken for the next cycle's, late RPDOs apply a SYNC later; {fix}",
+                feedback.len() - 1,
+                pct(f),
+                pct(receive_fraction),
+                command.len(),
+                pct(c),
+                pct(1.0 - receive_fraction)
+            ));
+        }
+    }
     match load.verdict(bus.bus_load_warn_fraction) {
         Err(e) if lockstep => {
             warnings.push(format!(
@@ -223,6 +304,47 @@ mod tests {
 
     fn load(mappings: &[Option<&str>]) -> std::result::Result<Config, ConfigError> {
         Config::from_toml_str(&axes_toml(mappings, ""))
+    }
+
+    /// The two phases of a CiA 402 cycle, hand-computed from the frame lengths above:
+    /// two standard axes' SYNC and TPDOs 55 + 2 x (135 + 95) = 515 bits, RPDOs 2 x 95;
+    /// four compact axes (the console's classic bus) 55 + 4 x 135 = 595 and 4 x 95 = 380.
+    /// A split that does not fit is a warning naming the fraction range that does.
+    #[test]
+    fn feedback_and_command_phases_must_fit_the_receive_window_split() {
+        let bits = |c: &Config| {
+            let (f, cmd) = cycle_phases(&c.axes).unwrap();
+            let sum = |v: &[(FrameFormat, u8)]| {
+                v.iter()
+                    .map(|&(f, n)| crate::bus::frame_bits_worst_case(f, n))
+                    .sum::<u32>()
+            };
+            (sum(&f), sum(&cmd))
+        };
+        let two = load(&[None, None]).unwrap();
+        assert_eq!(bits(&two), (515, 190));
+        assert!(two.warnings.is_empty(), "0.6 fits: {:?}", two.warnings);
+        let four = Config::from_toml_str(&axes_toml(&[Some("compact"); 4], "")).unwrap();
+        assert_eq!(bits(&four), (595, 380));
+        let tight = axes_toml(&[None, None], "").replace(
+            "loop-rate-hz = 1000",
+            "loop-rate-hz = 1000\nreceive-deadline-fraction = 0.5",
+        );
+        let c = Config::from_toml_str(&tight).unwrap();
+        assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
+        assert!(
+            c.warnings[0]
+                .starts_with("the feedback phase (SYNC and 4 TPDOs) takes 51.5 % of the period")
+                && c.warnings[0].contains("between 0.52 and 0.81"),
+            "{}",
+            c.warnings[0]
+        );
+        // A bus of MIT axes only has no phases: its replies are read in the next window.
+        let mit = axes_toml(&[None], "").replace(
+            "protocol = \"cia402\"",
+            "protocol = \"mit-damiao\"\nmit-reply-id = 0x10",
+        );
+        assert!(cycle_phases(&Config::from_toml_str(&mit).unwrap().axes).is_none());
     }
 
     #[test]

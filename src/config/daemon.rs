@@ -142,7 +142,7 @@ pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
     let receive_deadline_fraction = real_or(
         &p("receive-deadline-fraction"),
         raw.receive_deadline_fraction,
-        0.5,
+        0.6,
         |path, v| {
             real(
                 path,

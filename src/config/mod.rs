@@ -207,7 +207,15 @@ impl Config {
         bus_load::check_ids(&axes)?;
         let bus_load = (0..bus.interfaces.len())
             .map(|k| {
-                bus_load::bus_load(&bus, k, &axes, period_s, daemon.loop_rate_hz, &mut warnings)
+                bus_load::bus_load(
+                    &bus,
+                    k,
+                    &axes,
+                    period_s,
+                    daemon.loop_rate_hz,
+                    daemon.receive_deadline_fraction,
+                    &mut warnings,
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut taken = vec![None; axes.len()];
@@ -258,6 +266,16 @@ impl Config {
             ));
         }
         let clutch = clutch::clutch(&raw.clutch, &bus, &axes)?;
+        for (k, b) in bus.interfaces.iter().enumerate() {
+            let pedal_here = clutch.pedal.is_some() && clutch.pedal_bus == k;
+            if !pedal_here && !axes.iter().any(|a| a.bus == k) {
+                warnings.push(format!(
+                    "{} ({:?}) has no axes and no clutch pedal: nothing the daemon reads comes on \
+                     it (its socket would take every frame and drop it); remove it",
+                    b.key, b.name
+                ));
+            }
+        }
         if clutch.pedal.is_some() && pairs.is_empty() {
             warnings.push(
                 "[clutch] pedal is set but there is no [[pair]]: the clutch only acts on pairs"

@@ -25,7 +25,7 @@ fn base_is_valid_with_documented_defaults() {
     assert_eq!(d.command_group, None);
     assert_eq!(
         (d.period_ns(), d.receive_deadline_ns()),
-        (1_000_000, 500_000)
+        (1_000_000, 600_000)
     );
     let b = &c.bus.interfaces[0];
     assert_eq!(

@@ -212,7 +212,7 @@ fn report_shows_the_derived_numbers() {
     let g = 188.4955592153876_f64;
     let eff = (1.0 - (-g * 1e-3).exp()) / 1e-3;
     for fragment in [
-        "loop: 1000 Hz, period 1000 us, receive deadline 500 us, Nyquist 500 Hz",
+        "loop: 1000 Hz, period 1000 us, receive deadline 600 us, Nyquist 500 Hz",
         "bus: sim can0 at 1000000 bit/s, load 70.5 % (705 of 1000 worst-case bits per cycle; warn above 75 %)",
         "velocity  1000 Hz = 6283.185307 rad/s, g*T = 6.283185, effective",
         &format!("dob       30 Hz = 188.495559 rad/s, g*T = 0.188496, effective {} Hz = {} rad/s", num(rad_s_to_hz(eff)), num(eff)),

@@ -407,12 +407,12 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
             .collect();
         let n = axes.len();
         let arm_count = controller.arm_count();
-        let now = bus.now_ns();
         let bus_count = bus.bus_count();
         assert!(
             (1..=MAX_BUSES).contains(&bus_count),
             "a cycle serves 1 to {MAX_BUSES} buses"
         );
+        let now = bus.now_ns();
         let sync_buses = u32::from(axes.iter().any(|a| a.heartbeat.is_some()));
         Self {
             bus,
@@ -839,15 +839,11 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                 self.last_host_heartbeat_ns = start_ns;
             }
             let mut synced = 0u32;
-            for bus in (0..bus_count).filter(|b| self.sync_buses & (1 << b) != 0) {
-                let (sent, r) = self.bus.send(bus, &self.frames);
-                let counters = &mut self.stats.buses[bus];
-                counters.frames_sent += sent as u64;
-                if r.is_err() {
-                    counters.send_failures += 1;
-                    self.stats.send_failures += 1;
-                    self.send_failed_this_cycle = true;
-                } else {
+            let sync_buses = self.sync_buses;
+            for bus in (0..bus_count).filter(|b| sync_buses & (1 << b) != 0) {
+                // The SYNC is the batch's first frame: once it is out, the drives answer
+                // it, whether or not the heartbeat behind it went too.
+                if self.send_frames(bus) >= 1 {
                     synced |= 1 << bus;
                 }
             }
@@ -891,6 +887,20 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                 }
             }
         }
+    }
+
+    /// Send `self.frames` on bus `bus`, counting what went out and a refusal (which
+    /// [`SEND_FAILURES_FAULT`] cycles in a row make a fault); how many went out.
+    fn send_frames(&mut self, bus: usize) -> usize {
+        let (sent, r) = self.bus.send(bus, &self.frames);
+        let counters = &mut self.stats.buses[bus];
+        counters.frames_sent += sent as u64;
+        if r.is_err() {
+            counters.send_failures += 1;
+            self.stats.send_failures += 1;
+            self.send_failed_this_cycle = true;
+        }
+        sent
     }
 
     /// The clutch pedal's latest report (or its silence) sets the clutch; an operator's
@@ -1118,14 +1128,7 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
             if self.frames.is_empty() {
                 continue;
             }
-            let (sent, r) = self.bus.send(bus, &self.frames);
-            let counters = &mut self.stats.buses[bus];
-            counters.frames_sent += sent as u64;
-            if r.is_err() {
-                counters.send_failures += 1;
-                self.stats.send_failures += 1;
-                self.send_failed_this_cycle = true;
-            }
+            let _ = self.send_frames(bus);
         }
         // Commands that do not reach the drives for several cycles in a row: a fault (the
         // drives' own deadlines stop them too, but the operator must hear it from here).

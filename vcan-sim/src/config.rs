@@ -99,8 +99,9 @@ pub struct Simulation {
     pub buses: Vec<SimInterface>,
     /// The bus of each drive.
     pub drive_bus: Vec<usize>,
-    /// The bus whose SYNC advances a sync-locked clock (the first with a CiA 402 axis:
-    /// the master sends one SYNC per bus per cycle, and one of them is the period).
+    /// The bus whose SYNC advances a sync-locked clock (the lowest-numbered one with a
+    /// CiA 402 axis, whose SYNC the master sends first: it sends one SYNC per such bus
+    /// per cycle, and one of them is the period).
     pub sync_bus: Option<usize>,
     /// One per axis, in the robot's order; `names[i]` names `drives[i]`.
     pub drives: Vec<Box<dyn SimDrive + Send>>,
@@ -228,8 +229,9 @@ impl SimConfig {
         let sync_bus = robot
             .axes
             .iter()
-            .find(|a| a.protocol == ProtocolKind::Cia402Cst)
-            .map(|a| a.bus);
+            .filter(|a| a.protocol == ProtocolKind::Cia402Cst)
+            .map(|a| a.bus)
+            .min();
         Ok(Simulation {
             buses,
             drive_bus: robot.axes.iter().map(|a| a.bus).collect(),
