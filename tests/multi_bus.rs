@@ -235,4 +235,14 @@ fn the_whole_console_runs_and_every_slave_follows_its_master() {
             "bus {k}: {b:?}"
         );
     }
+    // The Damiao buses carry their 8 motors' commands and nothing else (no SYNC, no host
+    // heartbeat: those go only to the bus with CiA 402 axes), one frame each per cycle.
+    for k in 1..4 {
+        assert_eq!(s.buses[k].frames_sent, 8 * s.cycles, "bus {k}");
+    }
+    assert!(
+        s.buses[0].frames_sent >= 5 * s.cycles,
+        "SYNC and 4 RPDOs per cycle on bus 0: {:?}",
+        s.buses[0]
+    );
 }
