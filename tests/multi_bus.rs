@@ -15,31 +15,40 @@ const ONE_BUS: &str = "[bus]\nkind = \"sim\"\n";
 
 /// config/sim.toml in lockstep, on one bus, or on two with master and slave both node 1.
 fn config(two_buses: bool) -> Config {
+    let text = if two_buses {
+        two_bus_text()
+    } else {
+        SIM_TOML.replace("sim-mode = \"paced\"", "sim-mode = \"lockstep\"")
+    };
+    Config::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// config/sim.toml's text in lockstep on two buses: master on "left", slave on "right",
+/// both node 1.
+fn two_bus_text() -> String {
     let mut text = SIM_TOML.replace("sim-mode = \"paced\"", "sim-mode = \"lockstep\"");
     assert_eq!(text.matches(ONE_BUS).count(), 1);
-    if two_buses {
-        let one = |t: &str, from: &str, to: &str| {
-            assert_eq!(t.matches(from).count(), 1, "{from}");
-            t.replacen(from, to, 1)
-        };
-        text = one(
-            &text,
-            ONE_BUS,
-            "[[bus]]\nname = \"left\"\ninterface = \"can0\"\nkind = \"sim\"\n",
-        );
-        text = one(
+    let one = |t: &str, from: &str, to: &str| {
+        assert_eq!(t.matches(from).count(), 1, "{from}");
+        t.replacen(from, to, 1)
+    };
+    text = one(
+        &text,
+        ONE_BUS,
+        "[[bus]]\nname = \"left\"\ninterface = \"can0\"\nkind = \"sim\"\n",
+    );
+    text = one(
             &text,
             "\n[[axis]]\nname = \"master\"\n",
             "\n[[bus]]\nname = \"right\"\ninterface = \"can1\"\nkind = \"sim\"\nsim-mode = \"lockstep\"\n\n[[axis]]\nname = \"master\"\nbus = \"left\"\n",
         );
-        text = one(
-            &text,
-            "name = \"slave\"\n",
-            "name = \"slave\"\nbus = \"right\"\n",
-        );
-        text = one(&text, "node-id = 2\n", "node-id = 1\n");
-    }
-    Config::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"))
+    text = one(
+        &text,
+        "name = \"slave\"\n",
+        "name = \"slave\"\nbus = \"right\"\n",
+    );
+    text = one(&text, "node-id = 2\n", "node-id = 1\n");
+    text
 }
 
 fn start(
@@ -245,4 +254,49 @@ fn the_whole_console_runs_and_every_slave_follows_its_master() {
         "SYNC and 4 RPDOs per cycle on bus 0: {:?}",
         s.buses[0]
     );
+}
+
+/// The clutch pedal is read on its own bus only: its id on another bus (another node
+/// there) neither engages nor releases the clutch.
+#[test]
+fn the_clutch_pedal_is_read_on_its_bus_only() {
+    // config(true), plus the pedal on "right".
+    let mut cfg_text = two_bus_text();
+    cfg_text.push_str(
+        "\n[clutch]\npedal = { bus = \"right\", can-id = 0x18A, byte = 0, bit = 2, pressed-when = 1, timeout-ms = 100.0 }\n",
+    );
+    let cfg = Config::from_toml_str(&cfg_text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cfg.clutch.pedal_bus, 1);
+    let (mut cycle, commands, _events) = start(&cfg);
+    commands
+        .send(Command::SetMode(Mode::Bilateral).into())
+        .unwrap();
+    let pedal = |pressed: bool| {
+        rtobd::drive::CanFrame::new(0x18A, &[if pressed { 0x04 } else { 0 }]).unwrap()
+    };
+    // Released on its bus every 10 ms (its timeout is 100 ms).
+    let mut run = |cycle: &mut Cycle<SimBus, NoTelemetry>,
+                   n: usize,
+                   wrong_bus_pressed: bool,
+                   pressed: bool| {
+        for k in 0..n {
+            if k % 10 == 0 {
+                cycle.bus.inject_frame(1, pedal(pressed));
+            }
+            if wrong_bus_pressed {
+                cycle.bus.inject_frame(0, pedal(true));
+            }
+            cycle.run_once();
+        }
+    };
+    run(&mut cycle, 500, false, false);
+    assert!(!cycle.clutch(), "released on its bus");
+    run(&mut cycle, 300, true, false);
+    assert!(
+        !cycle.clutch(),
+        "the same id pressed on the other bus is not the pedal"
+    );
+    run(&mut cycle, 50, false, true);
+    assert!(cycle.clutch(), "pressed on its bus engages the clutch");
+    assert_eq!(cycle.latch().flags(), 0);
 }
