@@ -275,7 +275,7 @@ fn the_clutch_pedal_is_read_on_its_bus_only() {
         rtobd::drive::CanFrame::new(0x18A, &[if pressed { 0x04 } else { 0 }]).unwrap()
     };
     // Released on its bus every 10 ms (its timeout is 100 ms).
-    let mut run = |cycle: &mut Cycle<SimBus, NoTelemetry>,
+    let run = |cycle: &mut Cycle<SimBus, NoTelemetry>,
                    n: usize,
                    wrong_bus_pressed: bool,
                    pressed: bool| {
