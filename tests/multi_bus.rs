@@ -276,9 +276,9 @@ fn the_clutch_pedal_is_read_on_its_bus_only() {
     };
     // Released on its bus every 10 ms (its timeout is 100 ms).
     let run = |cycle: &mut Cycle<SimBus, NoTelemetry>,
-                   n: usize,
-                   wrong_bus_pressed: bool,
-                   pressed: bool| {
+               n: usize,
+               wrong_bus_pressed: bool,
+               pressed: bool| {
         for k in 0..n {
             if k % 10 == 0 {
                 cycle.bus.inject_frame(1, pedal(pressed));
