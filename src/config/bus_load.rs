@@ -17,33 +17,61 @@ use crate::sim::SimBusMode;
 /// (4 B), TPDO1 (8 B).
 /// MIT: per axis one command (8 B) and one reply (6 B CubeMars, 8 B Damiao), in the
 /// axis's frame format (CAN FD for a Damiao axis on an FD bus, with BRS as the bus says).
-pub fn cycle_frames(axes: &[AxisSettings]) -> Vec<(FrameFormat, u8)> {
-    let std = FrameFormat::ClassicStandard;
-    let format_of = |a: &AxisSettings| match a.frame_kind {
-        FrameKind::Classic => std,
-        FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
-    };
+pub fn cycle_frames(axes: &[AxisSettings]) -> Frames {
     let mut frames = Vec::new();
     if axes.iter().any(|a| a.protocol == ProtocolKind::Cia402Cst) {
-        frames.push((std, 0));
+        frames.push(SYNC_FRAME);
     }
     for a in axes {
-        match a.protocol {
-            ProtocolKind::Cia402Cst => frames.extend(
-                a.pdo_mapping
-                    .pdos()
-                    .iter()
-                    .map(|(_, mapping)| (std, mapping.byte_len())),
-            ),
-            ProtocolKind::MitCubeMars => frames.extend([(format_of(a), 8), (format_of(a), 6)]),
-            ProtocolKind::MitDamiao => frames.extend([(format_of(a), 8), (format_of(a), 8)]),
-        }
+        axis_frames(a, |_, f| frames.push(f));
     }
     frames
 }
 
 /// Frames as (format, data bytes).
 pub type Frames = Vec<(FrameFormat, u8)>;
+
+/// The SYNC: classic, 0 bytes.
+const SYNC_FRAME: (FrameFormat, u8) = (FrameFormat::ClassicStandard, 0);
+
+/// When in the cycle a frame travels (see [`cycle_phases`]).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Between the SYNC and the receive deadline: the TPDOs.
+    Feedback,
+    /// Between the deadline and the next SYNC: the RPDOs, MIT commands and replies.
+    Command,
+}
+
+/// One axis's frames per cycle, in order, each with its phase (the table of
+/// [`cycle_frames`]).
+fn axis_frames(a: &AxisSettings, mut push: impl FnMut(Phase, (FrameFormat, u8))) {
+    let std = FrameFormat::ClassicStandard;
+    let format = match a.frame_kind {
+        FrameKind::Classic => std,
+        FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
+    };
+    match a.protocol {
+        ProtocolKind::Cia402Cst => {
+            for (channel, mapping) in a.pdo_mapping.pdos() {
+                let phase = if channel.is_rpdo() {
+                    Phase::Command
+                } else {
+                    Phase::Feedback
+                };
+                push(phase, (std, mapping.byte_len()));
+            }
+        }
+        ProtocolKind::MitCubeMars => {
+            push(Phase::Command, (format, 8));
+            push(Phase::Command, (format, 6));
+        }
+        ProtocolKind::MitDamiao => {
+            push(Phase::Command, (format, 8));
+            push(Phase::Command, (format, 8));
+        }
+    }
+}
 
 /// One cycle's frames on a bus with CiA 402 axes, split by when they must travel: the
 /// feedback phase (SYNC and every TPDO) between the SYNC and the receive deadline, the
@@ -56,28 +84,12 @@ pub fn cycle_phases(axes: &[AxisSettings]) -> Option<(Frames, Frames)> {
     if !axes.iter().any(|a| a.protocol == ProtocolKind::Cia402Cst) {
         return None;
     }
-    let std = FrameFormat::ClassicStandard;
-    let mut feedback = vec![(std, 0)];
-    let mut command = Vec::new();
+    let (mut feedback, mut command) = (vec![SYNC_FRAME], Vec::new());
     for a in axes {
-        let format = match a.frame_kind {
-            FrameKind::Classic => std,
-            FrameKind::Fd { brs } => FrameFormat::FdStandard { brs },
-        };
-        match a.protocol {
-            ProtocolKind::Cia402Cst => {
-                for (channel, mapping) in a.pdo_mapping.pdos() {
-                    let f = (std, mapping.byte_len());
-                    if channel.is_rpdo() {
-                        command.push(f);
-                    } else {
-                        feedback.push(f);
-                    }
-                }
-            }
-            ProtocolKind::MitCubeMars => command.extend([(format, 8), (format, 6)]),
-            ProtocolKind::MitDamiao => command.extend([(format, 8), (format, 8)]),
-        }
+        axis_frames(a, |phase, f| match phase {
+            Phase::Feedback => feedback.push(f),
+            Phase::Command => command.push(f),
+        });
     }
     Some((feedback, command))
 }
