@@ -644,16 +644,37 @@ mod daemon_over_vcan {
     /// rtobd as a process on vcan0 (the binary of `RTOBD_BIN`, else this build's).
     struct Rtobd(ChildProcess);
 
+    /// The rtobd binary: `RTOBD_BIN`, else this build's.
+    fn rtobd_bin() -> String {
+        std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string())
+    }
+
+    /// vcan-sim's clock for a simulation that costs more than real time in the emulated VM:
+    /// [`SIM_CLOCK`] with simulated time frozen for up to 60 s without SYNC (not 2 s).
+    /// Free-running, while the daemon starts up (30 s and more in the VM) time follows the
+    /// host's clock, and each of vcan-sim's loops integrates the time its previous one
+    /// took: at more than real-time cost that never catches up (one ever longer
+    /// integration at SCHED_FIFO 90, which froze the VM with the 7-DOF arm). SYNC-locked,
+    /// the simulation costs latency only.
+    fn frozen_sim_clock() -> String {
+        let (free_run, frozen) = ("free-run-after-ms = 2000\n", "free-run-after-ms = 60000\n");
+        assert_eq!(SIM_CLOCK.matches(free_run).count(), 1, "{SIM_CLOCK}");
+        SIM_CLOCK.replace(free_run, frozen)
+    }
+
     impl Rtobd {
+        /// The daemon on configuration `path`, answering on `socket`.
+        fn spawn(path: &std::path::Path, socket: String) -> Self {
+            let mut cmd = Process::new(rtobd_bin());
+            cmd.arg("--config").arg(path);
+            Rtobd(ChildProcess::spawn(cmd, socket))
+        }
+
         /// vcan-sim simulating the daemon's own configuration, then the daemon on it.
         fn start(tag: &str) -> (Sim, Self) {
             let (_, path, socket) = daemon_config(tag, "");
             let sim = Sim::start(SIM_CLOCK, &path);
-            let rtobd = std::env::var("RTOBD_BIN")
-                .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
-            let mut cmd = Process::new(rtobd);
-            cmd.arg("--config").arg(&path);
-            let mut r = Rtobd(ChildProcess::spawn(cmd, socket));
+            let mut r = Self::spawn(&path, socket);
             // Start-up (bring-up SDOs, enabling) takes 30 s and more in the emulated VM
             // under load; a long bound costs time only when the test fails anyway.
             r.wait_for("mode idle -> hold", Duration::from_secs(120));
@@ -800,23 +821,12 @@ mod daemon_over_vcan {
                 a.gearbox.ratio
             );
         }
-        // Simulated time stays at the last SYNC's (0 before the first) for up to 60 s of
-        // silence instead of 2 s. In the emulated VM a simulated arm costs about as much as
-        // real time or more (measured there: 0.75-0.9 s of CPU per simulated second for the
-        // 3-DOF arm, 2.2 s for the 7-DOF one). Free-running, while the daemon starts up
-        // (30 s and more in the VM) time follows the host's clock, and each of vcan-sim's
-        // loops integrates the time its previous one took: at more than real-time cost
-        // that never catches up (one ever longer integration at SCHED_FIFO 90, which froze
-        // the VM with the 7-DOF arm). SYNC-locked, the simulation costs latency only.
-        let (free_run, frozen) = ("free-run-after-ms = 2000\n", "free-run-after-ms = 60000\n");
-        assert_eq!(SIM_CLOCK.matches(free_run).count(), 1, "{SIM_CLOCK}");
-        let sim = Sim::start(&SIM_CLOCK.replace(free_run, frozen), &path);
-        let rtobd =
-            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
-        let mut cmd = Process::new(rtobd);
-        cmd.arg("--config").arg(&path);
+        // In the emulated VM a simulated arm costs about as much as real time or more
+        // (measured there: 0.75-0.9 s of CPU per simulated second for the 3-DOF arm, 2.2 s
+        // for the 7-DOF one): simulated time frozen without SYNC.
+        let sim = Sim::start(&frozen_sim_clock(), &path);
         let t_start = Instant::now();
-        let mut d = Rtobd(ChildProcess::spawn(cmd, socket));
+        let mut d = Rtobd::spawn(&path, socket);
         // Well within the 60 s: the daemon's first SYNC comes before its hold.
         d.wait_for("mode idle -> hold", Duration::from_secs(55));
         eprintln!(
@@ -984,18 +994,13 @@ mod daemon_over_vcan {
         // Simulated time frozen without SYNC (as for the arms): in the emulated VM the 28
         // joints cost more than real time. 500 us substeps there (the joints' smallest
         // time constant is 1.3 ms; RK4 is stable up to 2.8 of them).
-        let (free_run, frozen) = ("free-run-after-ms = 2000\n", "free-run-after-ms = 60000\n");
-        let mut keys = SIM_CLOCK.replace(free_run, frozen);
+        let mut keys = frozen_sim_clock();
         if in_vm() {
             keys += "substep-us = 500.0\n";
         }
         let _sim = Sim::start_on(&keys, &path, None);
-        let rtobd =
-            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
-        let mut cmd = Process::new(rtobd);
-        cmd.arg("--config").arg(&path);
         let t_start = Instant::now();
-        let mut d = Rtobd(ChildProcess::spawn(cmd, socket));
+        let mut d = Rtobd::spawn(&path, socket);
         d.wait_for("mode idle -> bilateral", Duration::from_secs(120));
         // The loop's cycles from `rtobctl stats` (bounded wait for its first status: the
         // mode changes as soon as every drive is enabled, which can precede it).
@@ -1108,8 +1113,7 @@ mod daemon_over_vcan {
         use rtobd::calib::file::CalibrationFile;
         let (dir, path, _) = daemon_config("calib", "calibration-file = \"cal/master.toml\"\n");
         let _sim = Sim::start(SIM_CLOCK, &path);
-        let rtobd =
-            std::env::var("RTOBD_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rtobd").to_string());
+        let rtobd = rtobd_bin();
         let t0 = Instant::now();
         let out = Process::new(&rtobd)
             .args(["calibrate", "all", "--axis", "master", "--yes", "--config"])
