@@ -80,7 +80,8 @@ fn daemon_at_1khz() {
     cmd.arg("--config").arg(&cfg_path).env("RTOBD_LOG", "info");
     let mut daemon = ChildProcess::spawn(cmd, socket);
     daemon.wait_for("mode idle -> bilateral", Duration::from_secs(20));
-    let mut sub = EstimateSubscriber::new(&format!("{prefix}/estimate")).unwrap();
+    let ipc = rtobd::ipc::IpcDir::beside_socket(daemon.socket.as_ref());
+    let mut sub = EstimateSubscriber::new(&ipc, &format!("{prefix}/estimate")).unwrap();
     read(&mut sub, Duration::from_secs(1), true); // connected, warm
     let (mut blocking, g1) = read(&mut sub, Duration::from_secs(20), true);
     let (mut polling, g2) = read(&mut sub, Duration::from_secs(20), false);
@@ -102,10 +103,11 @@ fn daemon_at_1khz() {
 
 fn paced_at_4khz() {
     let prefix = format!("rtobd-bench-ipc4-{}", std::process::id());
-    let (telemetry, publisher, _) = shm_telemetry(&prefix, 2, 4000);
-    let service = format!("{prefix}/estimate");
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let (telemetry, publisher, _) = shm_telemetry(&ipc, &prefix, 2, 4000);
+    let (service, dir) = (format!("{prefix}/estimate"), (*ipc).clone());
     let reader = std::thread::spawn(move || {
-        let mut sub = EstimateSubscriber::new(&service).unwrap();
+        let mut sub = EstimateSubscriber::new(&dir, &service).unwrap();
         read(&mut sub, Duration::from_secs(1), true);
         read(&mut sub, Duration::from_secs(10), true)
     });
@@ -132,7 +134,8 @@ fn paced_at_4khz() {
 fn cost_in_cycle() {
     const CALLS: usize = 200_000;
     let prefix = format!("rtobd-bench-ipc-cost-{}", std::process::id());
-    let (mut telemetry, publisher, _) = shm_telemetry(&prefix, 2, 1000);
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let (mut telemetry, publisher, _) = shm_telemetry(&ipc, &prefix, 2, 1000);
     let axes = [AxisOutput::default(); 2];
     let mut ns = Vec::with_capacity(CALLS);
     for cycle in 0..CALLS as u64 {
@@ -153,8 +156,8 @@ fn cost_in_cycle() {
     );
 
     let service = format!("{prefix}-direct/estimate");
-    let mut p = EstimatePublisher::new(&service).unwrap();
-    let mut sub = EstimateSubscriber::new(&service).unwrap();
+    let mut p = EstimatePublisher::new(&ipc, &service).unwrap();
+    let mut sub = EstimateSubscriber::new(&ipc, &service).unwrap();
     let sample = EstimateSample::default();
     let mut ns = Vec::with_capacity(CALLS);
     for _ in 0..CALLS {

@@ -3,7 +3,8 @@
 //! Publishes a counting `EstimateSample` at `--rate` Hz (default 1000) and a
 //! `StatusSample` at 10 Hz for `--duration` seconds (default 5) or `--samples N` estimate
 //! samples, on the default services or `--service NAME` (`NAME/event`; status on
-//! `NAME/status`, `NAME/status/event`). `--wait-readers N` waits (up to 60 s) until N
+//! `NAME/status`, `NAME/status/event`), in the shared-memory directory of the control
+//! socket `--socket PATH` (default rtobd's; the directory is made as the daemon makes it). `--wait-readers N` waits (up to 60 s) until N
 //! estimate readers are registered before the first sample, so a test that starts its
 //! readers first can expect every sample, however slowly the readers start.
 //! Axis k carries `position_rad = cycle + k/8`, `rtob_nm = 0.1*(k+1)*sin(2*pi*0.5*t)`;
@@ -15,7 +16,7 @@
 //! ```
 
 use rtobd::ipc::{
-    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, Mode, StatusPublisher,
+    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, IpcDir, Mode, StatusPublisher,
     StatusSample, ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE, TIP_FORCE_VALID,
 };
 use std::time::{Duration, Instant};
@@ -38,6 +39,7 @@ fn main() -> anyhow::Result<()> {
     let mut service: Option<String> = None;
     let mut samples: Option<u64> = None;
     let mut wait_readers = 0usize;
+    let mut socket = std::path::PathBuf::from(rtobd::config::DEFAULT_COMMAND_SOCKET);
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || {
@@ -52,9 +54,10 @@ fn main() -> anyhow::Result<()> {
             "--service" => service = Some(v()?),
             "--samples" => samples = Some(v()?.parse()?),
             "--wait-readers" => wait_readers = v()?.parse()?,
+            "--socket" => socket = v()?.into(),
             _ => anyhow::bail!(
                 "usage: publish_dummy [--duration S | --samples N] [--rate HZ] [--axes N] \
-                 [--arms N] [--service NAME] [--wait-readers N]"
+                 [--arms N] [--service NAME] [--wait-readers N] [--socket PATH]"
             ),
         }
     }
@@ -62,8 +65,10 @@ fn main() -> anyhow::Result<()> {
         Some(s) => [s.clone(), format!("{s}/status")],
         None => [ESTIMATE_SERVICE.to_string(), STATUS_SERVICE.to_string()],
     };
-    let mut estimates = EstimatePublisher::new(&names[0])?;
-    let mut status = StatusPublisher::new(&names[1])?;
+    let dir = IpcDir::beside_socket(&socket);
+    rtobd::daemon::instance::prepare_ipc_dir(dir.path(), None)?;
+    let mut estimates = EstimatePublisher::new(&dir, &names[0])?;
+    let mut status = StatusPublisher::new(&dir, &names[1])?;
 
     let waiting_since = Instant::now();
     while estimates.readers() < wait_readers {

@@ -356,14 +356,15 @@ fn draw_sparklines(frame: &mut Frame, v: &LiveView, window: std::ops::Range<usiz
 /// Runs the view until q, Esc or Ctrl-C: reads both topics, redraws every `refresh`, and
 /// takes axis names from `names` whenever they arrive (the daemon may answer late).
 pub fn run(
+    ipc_dir: &crate::ipc::IpcDir,
     estimate_service: &str,
     status_service: &str,
     names: crossbeam_channel::Receiver<Vec<String>>,
     refresh: Duration,
 ) -> anyhow::Result<()> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyModifiers};
-    let mut estimates = EstimateSubscriber::new(estimate_service)?;
-    let mut status = StatusSubscriber::new(status_service)?;
+    let mut estimates = EstimateSubscriber::new(ipc_dir, estimate_service)?;
+    let mut status = StatusSubscriber::new(ipc_dir, status_service)?;
     let mut view = LiveView::new(Vec::new());
     let mut terminal = ratatui::init();
     let result = (|| -> anyhow::Result<()> {

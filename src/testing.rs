@@ -450,30 +450,41 @@ pub struct LoggerSummary {
 }
 
 impl LoggerProcess {
-    /// Start `rtob_log` (the binary) for `duration_s` seconds, as a monitor (no files).
-    pub fn spawn(rtob_log: &std::path::Path, prefix: &str, duration_s: f64) -> Self {
-        Self::start(rtob_log, prefix, None, duration_s)
+    /// Start `rtob_log` (the binary) for `duration_s` seconds, as a monitor (no files), on
+    /// the daemon with control socket `socket` and services `PREFIX/estimate` and
+    /// `PREFIX/status`.
+    pub fn spawn(
+        rtob_log: &std::path::Path,
+        socket: &std::path::Path,
+        prefix: &str,
+        duration_s: f64,
+    ) -> Self {
+        Self::start(rtob_log, socket, prefix, None, duration_s)
     }
 
     /// Start `rtob_log` as a monitor that stops after `samples` estimate samples, or after
     /// `timeout_s` seconds if they do not all come (then it reports fewer).
     pub fn spawn_samples(
         rtob_log: &std::path::Path,
+        socket: &std::path::Path,
         prefix: &str,
         samples: u64,
         timeout_s: f64,
     ) -> Self {
-        Self::start(rtob_log, prefix, Some(samples), timeout_s)
+        Self::start(rtob_log, socket, prefix, Some(samples), timeout_s)
     }
 
     fn start(
         rtob_log: &std::path::Path,
+        socket: &std::path::Path,
         prefix: &str,
         samples: Option<u64>,
         duration_s: f64,
     ) -> Self {
         let mut cmd = std::process::Command::new(rtob_log);
         cmd.args(["--duration", &duration_s.to_string()])
+            .arg("--socket")
+            .arg(socket)
             .args(["--service", &format!("{prefix}/estimate")])
             .args(["--status-service", &format!("{prefix}/status")]);
         if let Some(n) = samples {
@@ -545,10 +556,61 @@ impl LoggerProcess {
     }
 }
 
+/// A shared-memory directory of its own for one test or benchmark,
+/// `/dev/shm/rtobd-tPID-N/iceoryx2`: the `iceoryx2` directory beside a control socket
+/// ([`socket`](Self::socket)) that no daemon serves, on a RAM file system as the daemon's
+/// should be, private (0700). Removed, with everything in it, on drop.
+pub struct TestIpcDir {
+    root: std::path::PathBuf,
+    ipc: crate::ipc::IpcDir,
+}
+
+impl TestIpcDir {
+    pub fn new() -> Self {
+        use std::os::unix::fs::DirBuilderExt;
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let root = std::path::PathBuf::from(format!("/dev/shm/rtobd-t{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ipc = crate::ipc::IpcDir::beside_socket(&root.join("control.sock"));
+        std::fs::DirBuilder::new()
+            .mode(0o700)
+            .recursive(true)
+            .create(ipc.path())
+            .expect("a test's shared-memory directory");
+        Self { root, ipc }
+    }
+
+    /// The control socket this directory sits beside: what `rtob-log --socket` takes.
+    pub fn socket(&self) -> std::path::PathBuf {
+        self.root.join("control.sock")
+    }
+}
+
+impl Default for TestIpcDir {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl std::ops::Deref for TestIpcDir {
+    type Target = crate::ipc::IpcDir;
+    fn deref(&self) -> &Self::Target {
+        &self.ipc
+    }
+}
+
+impl Drop for TestIpcDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.root);
+    }
+}
+
 /// The daemon's own telemetry sink for `axes` axes (and no arms), publishing to the shared-memory
-/// services `PREFIX/estimate` and `PREFIX/status` (with their event services) from its
-/// publisher thread, as the daemon does; the thread ends when the sink is dropped.
+/// services `PREFIX/estimate` and `PREFIX/status` (with their event services) under `ipc`
+/// from its publisher thread, as the daemon does; the thread ends when the sink is dropped.
 pub fn shm_telemetry(
+    ipc: &crate::ipc::IpcDir,
     prefix: &str,
     axes: usize,
     loop_rate_hz: u32,
@@ -563,6 +625,8 @@ pub fn shm_telemetry(
     let (status_tx, _) = bounded(16);
     let counters = std::sync::Arc::new(TelemetryCounters::default());
     let setup = TelemetrySetup {
+        ipc_dir: ipc.clone(),
+        group_id: None,
         estimate_service: format!("{prefix}/estimate"),
         status_service: format!("{prefix}/status"),
         loop_rate_hz,

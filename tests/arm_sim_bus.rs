@@ -164,7 +164,9 @@ fn the_tip_force_reaches_a_shared_memory_reader() {
     });
     let hz = f64::from(cfg.daemon.loop_rate_hz);
     let prefix = format!("rtobd-arm-tip-{}", std::process::id());
-    let mut setup = TelemetrySetup::of(&cfg);
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let mut setup = TelemetrySetup::of(&cfg).unwrap();
+    setup.ipc_dir = (*ipc).clone();
     setup.estimate_service = format!("{prefix}/estimate");
     setup.status_service = format!("{prefix}/status");
     assert_eq!((setup.axis_count, setup.arm_count), (3, 1));
@@ -172,7 +174,7 @@ fn the_tip_force_reaches_a_shared_memory_reader() {
     let (telemetry, publisher) = setup
         .start(status_tx, std::sync::Arc::new(TelemetryCounters::default()))
         .unwrap();
-    let mut reader = EstimateSubscriber::new(&format!("{prefix}/estimate")).unwrap();
+    let mut reader = EstimateSubscriber::new(&ipc, &format!("{prefix}/estimate")).unwrap();
     let normal: nalgebra::Vector3<f64> = nalgebra::Vector3::new(0.3, 0.0, 1.0).normalize();
     let mut run = start_with(&cfg, telemetry, |bus| {
         let arm = bus.arm_mut(0).unwrap();

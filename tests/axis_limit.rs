@@ -15,8 +15,9 @@ fn every_axis_up_to_the_limit_reaches_a_reader() {
         "the documented limit (config, sample layout v3, the u64 faulted-axis mask)"
     );
     let p = format!("rtobd-axis-limit-{}", std::process::id());
-    let (telemetry, publisher, _) = shm_telemetry(&p, MAX_AXES, 1000);
-    let mut reader = EstimateSubscriber::new(&format!("{p}/estimate")).expect("reader");
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let (telemetry, publisher, _) = shm_telemetry(&ipc, &p, MAX_AXES, 1000);
+    let mut reader = EstimateSubscriber::new(&ipc, &format!("{p}/estimate")).expect("reader");
     let nodes: Vec<u8> = (1..=MAX_AXES as u8).collect();
     // Each joint starts at its own angle and holds it (gravity hold): the reader can
     // tell the axes apart. All within 8 rad at the motor (0.1 rad at the link), where

@@ -31,6 +31,11 @@ fn services(tag: &str) -> String {
 }
 
 impl Daemon {
+    /// Its shared-memory directory, beside its socket.
+    fn ipc(&self) -> rtobd::ipc::IpcDir {
+        rtobd::ipc::IpcDir::beside_socket(self.socket.as_ref())
+    }
+
     fn start(name: &str) -> Self {
         Self::start_with(name, &[])
     }
@@ -95,12 +100,13 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     // of its own, so it keeps draining while this test waits on rtobctl; it reads until
     // told the last cycle this test needs, then until it has that one.
     let service = format!("{}/estimate", services("main"));
+    let ipc = d.ipc();
     let last_needed = std::sync::Arc::new(AtomicU64::new(u64::MAX));
     let (subscribed, subscribed_rx) = std::sync::mpsc::channel();
     let reader = {
         let last_needed = last_needed.clone();
         std::thread::spawn(move || {
-            let mut sub = rtobd::ipc::EstimateSubscriber::new(&service)
+            let mut sub = rtobd::ipc::EstimateSubscriber::new(&ipc, &service)
                 .expect("subscribe to the daemon's estimates");
             subscribed.send(()).unwrap();
             let mut give_up = None::<Instant>;
@@ -372,16 +378,16 @@ fn every_reader_gets_every_sample_and_a_stalled_reader_loses_only_its_own() {
     // which is well past the stall below.
     const SAMPLES: u64 = 6000;
     let mut logs: Vec<_> = (0..others)
-        .map(|_| LoggerProcess::spawn_samples(rtob_log, &prefix, SAMPLES, 60.0))
+        .map(|_| LoggerProcess::spawn_samples(rtob_log, d.socket.as_ref(), &prefix, SAMPLES, 60.0))
         .collect();
     // The stopped one runs until this test stops it, once it has seen its gap.
-    let mut stalled = LoggerProcess::spawn(rtob_log, &prefix, 60.0);
+    let mut stalled = LoggerProcess::spawn(rtob_log, d.socket.as_ref(), &prefix, 60.0);
     // Every reader is subscribed (each gets every sample from here on) before this test's
     // own reader starts, which then reads without pause.
     for l in logs.iter_mut().chain([&mut stalled]) {
         l.wait_ready();
     }
-    let mut sub = rtobd::ipc::EstimateSubscriber::new(&format!("{}/estimate", services("readers")))
+    let mut sub = rtobd::ipc::EstimateSubscriber::new(&d.ipc(), &format!("{prefix}/estimate"))
         .expect("this test's reader");
     read_estimates_until(&mut sub, |r| r.received >= 100);
     // Stop one for 2000 cycles (as this reader counts them): about four times what its

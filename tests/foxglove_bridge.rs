@@ -33,12 +33,13 @@ fn sample(c: u64) -> EstimateSample {
 #[test]
 fn a_foxglove_client_subscribes_and_receives_the_estimates() {
     let prefix = format!("rtobd-test-foxglove-{}", std::process::id());
+    let ipc = rtobd::testing::TestIpcDir::new();
     // A stand-in for the daemon: counting samples at about 1 kHz.
     let stop = Arc::new(AtomicBool::new(false));
     let publisher = {
-        let (stop, service) = (stop.clone(), format!("{prefix}/estimate"));
+        let (stop, service, dir) = (stop.clone(), format!("{prefix}/estimate"), (*ipc).clone());
         std::thread::spawn(move || {
-            let mut p = EstimatePublisher::new(&service).expect("publisher");
+            let mut p = EstimatePublisher::new(&dir, &service).expect("publisher");
             let mut c = 0u64;
             while !stop.load(Ordering::Relaxed) {
                 let _ = p.publish(&sample(c));
@@ -49,6 +50,8 @@ fn a_foxglove_client_subscribes_and_receives_the_estimates() {
     };
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_rtob-log"));
     cmd.args(["--foxglove", "0", "--duration", "30"])
+        .arg("--socket")
+        .arg(ipc.socket())
         .args(["--service", &format!("{prefix}/estimate")])
         .args(["--status-service", &format!("{prefix}/status")]);
     let mut log = ChildProcess::spawn(cmd, String::new());

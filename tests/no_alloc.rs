@@ -100,8 +100,8 @@ fn full_cycle_over_sim_bus_does_not_allocate() {
     use rtobd::rt::Command;
     use rtobd::testing::{shm_telemetry, RigBuilder};
 
-    let (telemetry, publisher, _) =
-        shm_telemetry(&format!("rtobd-noalloc-{}", std::process::id()), 2, 1000);
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let (telemetry, publisher, _) = shm_telemetry(&ipc, "rtobd-noalloc", 2, 1000);
     let mut rig = RigBuilder::cia402(&[1, 2]).pair().build_sim(telemetry);
     let (cycle, ctx) = (&mut rig.cycle, &rig.commands);
     cycle.enable_drives();
@@ -150,8 +150,10 @@ fn arm_cycles_with_the_tip_wrench_do_not_allocate() {
     assert_eq!(parts.arms.len(), 1);
     let mut bus = sim_bus(&cfg, SimBusMode::Lockstep).unwrap();
     bring_up(&mut bus, &parts, cfg.bus.sdo_timeout_ns()).unwrap();
+    let ipc = rtobd::testing::TestIpcDir::new();
     let (telemetry, publisher, _) = shm_telemetry(
-        &format!("rtobd-noalloc-arm-{}", std::process::id()),
+        &ipc,
+        "rtobd-noalloc-arm",
         parts.axes.len(),
         cfg.daemon.loop_rate_hz,
     );

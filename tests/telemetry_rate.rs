@@ -18,12 +18,15 @@ const RATE_HZ: u32 = 4000;
 #[test]
 fn every_reader_gets_every_sample_at_4_khz() {
     let prefix = format!("rtobd-test-4khz-{}", std::process::id());
-    let (telemetry, publisher, counters) = shm_telemetry(&prefix, 2, RATE_HZ);
+    let ipc = rtobd::testing::TestIpcDir::new();
+    let (telemetry, publisher, counters) = shm_telemetry(&ipc, &prefix, 2, RATE_HZ);
     let rtob_log = std::path::Path::new(env!("CARGO_BIN_EXE_rtob-log"));
     let cycles = 5 * RATE_HZ as usize;
     // Each logger stops after exactly the loop's samples (120 s is only a timeout).
     let mut loggers: Vec<_> = (0..MAX_READERS - 1)
-        .map(|_| LoggerProcess::spawn_samples(rtob_log, &prefix, cycles as u64, 120.0))
+        .map(|_| {
+            LoggerProcess::spawn_samples(rtob_log, &ipc.socket(), &prefix, cycles as u64, 120.0)
+        })
         .collect();
 
     // This test's own reader, on its own thread, until the loop has stopped and its
@@ -31,9 +34,9 @@ fn every_reader_gets_every_sample_at_4_khz() {
     let stop = Arc::new(AtomicBool::new(false));
     let (subscribed, subscribed_rx) = std::sync::mpsc::channel();
     let reader = {
-        let (stop, service) = (stop.clone(), format!("{prefix}/estimate"));
+        let (stop, service, dir) = (stop.clone(), format!("{prefix}/estimate"), (*ipc).clone());
         std::thread::spawn(move || {
-            let mut sub = EstimateSubscriber::new(&service).expect("reader");
+            let mut sub = EstimateSubscriber::new(&dir, &service).expect("reader");
             subscribed.send(()).unwrap();
             let (mut received, mut gaps, mut last) = (0u64, 0u64, None::<u64>);
             loop {

@@ -35,7 +35,7 @@ fn vcan_sim() -> std::path::PathBuf {
 }
 
 /// vcan-sim as a child process, killed when dropped.
-struct Sim(Child, String);
+struct Sim(Child, String, rtobd::testing::TestIpcDir);
 
 impl Sim {
     /// vcan-sim with the simulator keys `keys`, simulating the axes of the rtobd
@@ -50,6 +50,7 @@ impl Sim {
         // A fresh truth service per simulator: a killed one leaves its last samples in
         // shared memory, which the next test must not read.
         let truth = truth_service();
+        let truth_dir = rtobd::testing::TestIpcDir::new();
         let mut cmd = Process::new(vcan_sim());
         if let Some(i) = interface {
             cmd.args(["--interface", i]);
@@ -59,7 +60,14 @@ impl Sim {
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
         let path = std::env::temp_dir().join(format!("vcan-sim-{}.toml", std::process::id()));
-        std::fs::write(&path, format!("truth-service = \"{truth}\"\n{keys}")).unwrap();
+        std::fs::write(
+            &path,
+            format!(
+                "truth-service = \"{truth}\"\ntruth-dir = \"{}\"\n{keys}",
+                truth_dir.path().display()
+            ),
+        )
+        .unwrap();
         cmd.arg("--config").arg(path);
         let mut child = cmd.spawn().expect("start vcan-sim");
         // Ready once it has opened the socket and says so on stderr.
@@ -70,7 +78,7 @@ impl Sim {
             "vcan-sim did not start: {first}"
         );
         std::thread::spawn(move || lines.map_while(Result::ok).for_each(|l| eprintln!("{l}")));
-        Sim(child, truth)
+        Sim(child, truth, truth_dir)
     }
 }
 
@@ -720,9 +728,11 @@ mod daemon_over_vcan {
         use rtobd::ipc::EstimateSubscriber;
         let (sim, mut d) = Rtobd::start("truth");
         d.wait_for("mode idle -> hold", Duration::from_secs(5));
-        let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
+        let mut truth = TruthSubscriber::new(&sim.2, &sim.1).expect("truth service");
         let p = format!("rtobd-vcan-truth-{}", std::process::id());
-        let mut est = EstimateSubscriber::new(&format!("{p}/estimate")).expect("estimate service");
+        let ipc = rtobd::ipc::IpcDir::beside_socket(d.0.socket.as_ref());
+        let mut est =
+            EstimateSubscriber::new(&ipc, &format!("{p}/estimate")).expect("estimate service");
         // Readers connect lazily: wait (bounded) for a truth sample with both drives
         // enabled and an estimate sample.
         let end = Instant::now() + Duration::from_secs(10);
@@ -833,7 +843,7 @@ mod daemon_over_vcan {
             "{stem} over vcan: hold after {:.1} s",
             t_start.elapsed().as_secs_f64()
         );
-        let mut truth = TruthSubscriber::new(&sim.1).expect("truth service");
+        let mut truth = TruthSubscriber::new(&sim.2, &sim.1).expect("truth service");
         // The first sample with every drive enabled at `t_s` of simulated time or later.
         // Bounded in host time; generous: the VM simulates the arm slower than real time.
         let mut read_at = |t_s: f64| {

@@ -1,30 +1,29 @@
 #!/usr/bin/env python3
-"""Read rtobd's per-cycle estimates from shared memory (iceoryx2) and print, once a
-second, the sample rate, cycle-counter drops, the latest RTOB value of every axis and the
-tip force of every arm.
+"""Read rtobd's per-cycle estimates from shared memory and print, once a second, the
+sample rate, cycle-counter drops, the latest RTOB value of every axis and the tip force
+of every arm.
 
-    python3 -m venv .venv && .venv/bin/pip install -r examples/python/requirements.txt
-    .venv/bin/python examples/python/read_estimates.py [--service rtobd/estimate] \
-        [--duration S] [--samples N]
+    cargo build --release -p rtobd-reader    # librtobd_reader.so (the .deb installs it)
+    python3 examples/python/read_estimates.py [--socket /run/rtobd/control.sock] \
+        [--service rtobd/estimate] [--duration S] [--samples N]
 
-On exit it prints `total N samples, drops D, last cycle C` to stderr.
+It reads through librtobd_reader.so (ctypes, standard library only): the same reader as
+rtob-log, in the daemon's shared-memory directory beside its control socket, which members
+of the daemon's group may enter. On exit it prints `total N samples, drops D, last cycle C`
+to stderr.
 
-The ctypes structures mirror src/ipc/messages.rs byte for byte; iceoryx2 refuses to
-connect if the type name, size or alignment differ from the publisher's.
+The ctypes structures mirror src/ipc/messages.rs byte for byte; the library's sample size
+and layout version are checked at start-up.
 """
 
 import argparse
 import ctypes
+import os
 import sys
 import time
 
-import iceoryx2 as iox2
-
 MAX_AXES = 64
 MAX_ARMS = 8
-# Must equal Topic::SUBSCRIBER_BUFFER for EstimateSample in src/ipc/mod.rs: while this
-# many samples are unread, new ones miss this reader (a gap in the cycle counter).
-SUBSCRIBER_BUFFER = 512
 ESTIMATE_LAYOUT_VERSION = 3
 TIP_FORCE_VALID = 1 << 0
 MODES = {0: "idle", 1: "hold", 2: "bilateral", 3: "identify", 4: "fault-stop"}
@@ -44,9 +43,6 @@ class AxisEstimate(ctypes.Structure):
         ("torque_cmd_nm", ctypes.c_double),
     ]
 
-    @staticmethod
-    def type_name() -> str:
-        return "rtobd::AxisEstimate.v1"
 
 
 class ArmEstimate(ctypes.Structure):
@@ -61,9 +57,6 @@ class ArmEstimate(ctypes.Structure):
         ("reserved", ctypes.c_uint32),
     ]
 
-    @staticmethod
-    def type_name() -> str:
-        return "rtobd::ArmEstimate.v1"
 
 
 class EstimateSample(ctypes.Structure):
@@ -82,10 +75,6 @@ class EstimateSample(ctypes.Structure):
         ("arms", ArmEstimate * MAX_ARMS),
     ]
 
-    @staticmethod
-    def type_name() -> str:
-        # Must equal #[type_name(...)] in src/ipc/messages.rs.
-        return "rtobd::EstimateSample.v3"
 
 
 assert ctypes.sizeof(AxisEstimate) == 64 and ctypes.sizeof(ArmEstimate) == 104
@@ -94,48 +83,74 @@ assert EstimateSample.fault_flags.offset == 28 and EstimateSample.arm_count.offs
 assert EstimateSample.axes.offset == 40 and EstimateSample.arms.offset == 4136
 
 
-def open_reader(node, service: str):
-    """Subscriber and listener with exactly the settings rtobd uses (src/ipc/mod.rs), so
-    whichever side starts first creates compatible services."""
-    data = (
-        node.service_builder(iox2.ServiceName.new(service))
-        .publish_subscribe(EstimateSample)
-        .max_publishers(1)
-        .max_subscribers(8)
-        .history_size(0)
-        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-        .subscriber_max_borrowed_samples(2)
-        .enable_safe_overflow(False)
-        .open_or_create()
-    )
-    event = (
-        node.service_builder(iox2.ServiceName.new(service + "/event"))
-        .event()
-        .max_notifiers(1)
-        .max_listeners(8)
-        .open_or_create()
-    )
-    return (
-        data.subscriber_builder().buffer_size(SUBSCRIBER_BUFFER).create(),
-        event.listener_builder().create(),
-    )
+# Return codes of rtobd_reader_open's status (reader/src/lib.rs).
+READER_OK, READER_NO_DAEMON = 0, 1
+
+
+def load_library(path):
+    """librtobd_reader.so: the given path, $RTOBD_READER_LIB, the package's, this checkout's."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [path, os.environ.get("RTOBD_READER_LIB"), "/usr/lib/rtobd/librtobd_reader.so"]
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(here, "..", "..", "target"))
+    candidates.append(os.path.join(target, "release", "librtobd_reader.so"))
+    for c in candidates:
+        if c and os.path.exists(c):
+            lib = ctypes.CDLL(c)
+            break
+    else:
+        sys.exit("librtobd_reader.so not found: cargo build --release -p rtobd-reader, "
+                 "or give --library / RTOBD_READER_LIB")
+    lib.rtobd_reader_open.restype = ctypes.c_void_p
+    lib.rtobd_reader_open.argtypes = [ctypes.c_char_p, ctypes.c_char_p,
+                                      ctypes.POINTER(ctypes.c_int), ctypes.c_char_p,
+                                      ctypes.c_size_t]
+    lib.rtobd_reader_wait.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
+    lib.rtobd_reader_receive.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+    lib.rtobd_reader_close.argtypes = [ctypes.c_void_p]
+    lib.rtobd_estimate_sample_size.restype = ctypes.c_size_t
+    lib.rtobd_estimate_layout_version.restype = ctypes.c_uint32
+    if lib.rtobd_estimate_sample_size() != ctypes.sizeof(EstimateSample):
+        sys.exit(f"{c} copies {lib.rtobd_estimate_sample_size()}-byte samples, this script "
+                 f"expects {ctypes.sizeof(EstimateSample)}: use the library of the same rtobd")
+    if lib.rtobd_estimate_layout_version() != ESTIMATE_LAYOUT_VERSION:
+        sys.exit(f"{c} reads layout {lib.rtobd_estimate_layout_version()}, this script "
+                 f"expects {ESTIMATE_LAYOUT_VERSION}")
+    return lib
+
+
+def open_reader(lib, socket: str, service: str, give_up: float):
+    """A reader of `service`, waiting (until `give_up`, monotonic s) for a daemon that has
+    not started yet; exits with the library's message on any other failure."""
+    said = False
+    while True:
+        status, error = ctypes.c_int(0), ctypes.create_string_buffer(1024)
+        h = lib.rtobd_reader_open(socket.encode(), service.encode(), ctypes.byref(status),
+                                  error, len(error))
+        if h:
+            return h
+        if status.value != READER_NO_DAEMON or time.monotonic() >= give_up:
+            sys.exit(f"read_estimates: {error.value.decode()}")
+        if not said:
+            print(f"waiting for rtobd: {error.value.decode()}", file=sys.stderr)
+            said = True
+        time.sleep(0.1)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--socket", default=os.environ.get("RTOBD_SOCKET", "/run/rtobd/control.sock"),
+                    help="the daemon's control socket; its directory holds the shared memory")
     ap.add_argument("--service", default="rtobd/estimate", help="publish-subscribe service")
+    ap.add_argument("--library", default=None, help="path of librtobd_reader.so")
     ap.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     ap.add_argument("--samples", type=int, default=None, help="stop after N samples")
     args = ap.parse_args()
 
-    iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)  # IOX2_LOG_LEVEL overrides
-    node = (
-        iox2.NodeBuilder.new()
-        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)  # keep Python's Ctrl-C
-        .create(iox2.ServiceType.Ipc)
-    )
-    subscriber, listener = open_reader(node, args.service)
+    lib = load_library(args.library)
+    give_up = time.monotonic() + (args.duration if args.duration is not None else float("inf"))
+    reader = open_reader(lib, args.socket, args.service, give_up)
     print(f"reading {args.service} (Ctrl-C to stop)", file=sys.stderr)
+    sample = EstimateSample()
 
     start = window = time.monotonic()
     count = total = drops = 0
@@ -145,18 +160,11 @@ def main() -> int:
         while (args.duration is None or time.monotonic() - start < args.duration) and (
             args.samples is None or total < args.samples
         ):
-            try:
-                listener.timed_wait(iox2.Duration.from_millis(100))
-            except iox2.ListenerWaitError:
-                pass  # interrupted by a signal: fall through and check for samples
+            lib.rtobd_reader_wait(reader, 100)  # returns early when samples arrive
             while args.samples is None or total < args.samples:
-                sample = subscriber.receive()
-                if sample is None:
+                if lib.rtobd_reader_receive(reader, ctypes.byref(sample), ctypes.sizeof(sample)) != 1:
                     break
-                # Copy out of shared memory and release the slot at once (a reader may
-                # hold only two samples at a time).
-                latest = EstimateSample.from_buffer_copy(sample.payload().contents)
-                sample.delete()
+                latest = sample
                 if latest.layout_version != ESTIMATE_LAYOUT_VERSION:
                     print(f"unexpected layout version {latest.layout_version}", file=sys.stderr)
                     return 1
@@ -184,6 +192,7 @@ def main() -> int:
                 window, count = now, 0
     except KeyboardInterrupt:
         pass
+    lib.rtobd_reader_close(reader)
     print(f"total {total} samples, drops {drops}, last cycle {last_cycle}", file=sys.stderr)
     return 0
 

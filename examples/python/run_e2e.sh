@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # End-to-end check of the shared-memory interface across processes and languages:
-# publish_dummy (Rust, 1 kHz) -> read_estimates.py (Python iceoryx2 bindings)
+# publish_dummy (Rust, 1 kHz) -> read_estimates.py (Python, ctypes over librtobd_reader.so)
 #                             -> rtob-log --csv --mcap -> check_recording.py (mcap package)
 #                             -> rtob-log --plot
 # Usage: bash examples/python/run_e2e.sh   (creates a venv in $VENV, default /tmp/rtobd-ipc-venv)
@@ -16,22 +16,27 @@ if [ ! -x "$VENV/bin/python" ] && ! python3 -m venv "$VENV" >/dev/null 2>&1; the
     python3 -m venv "$VENV"
 fi
 "$VENV/bin/pip" install -q --disable-pip-version-check -r examples/python/requirements.txt
-cargo build --release --quiet --bin rtob-log --example publish_dummy
+cargo build --release --quiet --lib --bin rtob-log --example publish_dummy -p rtobd -p rtobd-reader
 bin=${CARGO_TARGET_DIR:-target}/release
 
 svc="rtobd-e2e/$$"
 out=$(mktemp -d)
+# publish_dummy stands in for the daemon, with its socket's directory (where the shared
+# memory lives) on a RAM file system; it is removed at the end.
+socket_dir=/dev/shm/rtobd-e2e-$$
+socket=$socket_dir/control.sock
 samples=3000
 # The readers stop after exactly $samples samples (60 s is only a timeout) and the
 # publisher waits until both are registered, so no step depends on how fast this host
 # starts a process.
-"$VENV/bin/python" examples/python/read_estimates.py --service "$svc" --samples $samples \
-    --duration 60 >"$out/py.txt" 2>"$out/py.err" &
+"$VENV/bin/python" examples/python/read_estimates.py --socket "$socket" --service "$svc" \
+    --library "$bin/librtobd_reader.so" --samples $samples --duration 60 >"$out/py.txt" 2>"$out/py.err" &
 py=$!
-"$bin/rtob-log" --service "$svc" --status-service "$svc/status" --samples $samples \
+"$bin/rtob-log" --socket "$socket" --service "$svc" --status-service "$svc/status" --samples $samples \
     --duration 60 --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
 log=$!
-"$bin/examples/publish_dummy" --service "$svc" --samples $samples --wait-readers 2 --axes 2 --arms 1
+"$bin/examples/publish_dummy" --socket "$socket" --service "$svc" --samples $samples --wait-readers 2 \
+    --axes 2 --arms 1
 wait "$py" "$log"
 
 cat "$out/py.txt" "$out/py.err" "$out/log.txt"
@@ -42,5 +47,5 @@ grep -Eq 'drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9.]+ [-+0-9.]+\]
 "$VENV/bin/python" examples/python/check_recording.py "$out/rec.mcap" "$out/rec.csv" --estimates $samples
 "$bin/rtob-log" --plot "$out/rec.csv" --out "$out/png"
 test -s "$out/png/axis0.png" && test -s "$out/png/rtob.png" && test -s "$out/png/arm0_tip.png"
-rm -rf "$out"
+rm -rf "$out" "$socket_dir"
 echo "e2e: 1 passed, 0 failed"

@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use rtobd::ipc::foxglove::FoxgloveBridge;
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
-    fault, EstimateSample, EstimateSubscriber, Mode, StatusSample, StatusSubscriber,
-    ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE,
+    fault, EstimateSample, EstimateSubscriber, IpcDir, IpcError, Mode, StatusSample,
+    StatusSubscriber, ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE,
 };
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -58,6 +58,15 @@ struct Options {
     /// Number of axes in the CSV [default: the axis count of the first sample].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=MAX_AXES as i64))]
     axes: Option<u16>,
+    /// The daemon's control socket (`[daemon] command-socket`; config/sim.toml uses
+    /// /tmp/rtobd-sim/control.sock): its directory holds the shared memory.
+    #[arg(
+        long,
+        value_name = "PATH",
+        env = "RTOBD_SOCKET",
+        default_value = rtobd::config::DEFAULT_COMMAND_SOCKET
+    )]
+    socket: PathBuf,
     /// Estimate publish-subscribe service [default: rtobd/estimate]; its event service is
     /// NAME/event.
     #[arg(long, value_name = "NAME")]
@@ -240,8 +249,26 @@ fn record(o: &Options) -> Result<()> {
     let st_name = o.status_service.as_deref().unwrap_or(STATUS_SERVICE);
     install_signal_handlers()?;
 
-    let mut estimates = EstimateSubscriber::new(est_name)?;
-    let mut status = StatusSubscriber::new(st_name)?;
+    let ipc_dir = IpcDir::beside_socket(&o.socket);
+    // A logger may start before the daemon: wait for its directory (saying so once),
+    // within --duration; refusals (another user's daemon) fail at once.
+    let give_up = o.duration.map(|d| Instant::now() + d);
+    let mut said_waiting = false;
+    let mut estimates = loop {
+        match EstimateSubscriber::new(&ipc_dir, est_name) {
+            Err(e @ IpcError::NoDaemon { .. })
+                if !STOP.load(Ordering::Relaxed) && give_up.is_none_or(|t| Instant::now() < t) =>
+            {
+                if !said_waiting {
+                    eprintln!("rtob-log: waiting for rtobd: {e}");
+                    said_waiting = true;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            r => break r?,
+        }
+    };
+    let mut status = StatusSubscriber::new(&ipc_dir, st_name)?;
 
     let create = |p: &PathBuf| File::create(p).with_context(|| format!("creating {}", p.display()));
     let mut rec = Recorder {
@@ -295,8 +322,7 @@ fn record(o: &Options) -> Result<()> {
             warned_silent = true;
             eprintln!(
                 "rtob-log: no estimate sample on {est_name} in 2 s: is rtobd running, with \
-                 ipc.estimate-service = {est_name:?}? A user outside the daemon's group \
-                 cannot open its shared memory. Still listening."
+                 ipc.estimate-service = {est_name:?}? Still listening."
             );
         }
         let slice = deadline.map_or(Duration::from_millis(100), |d| {

@@ -14,12 +14,12 @@ use std::time::Duration;
 #[command(name = "rtobctl", version)]
 struct Cli {
     /// The daemon's `[daemon] command-socket` (config/sim.toml uses
-    /// /tmp/rtobd-sim/control.sock).
+    /// /tmp/rtobd-sim/control.sock); `top` reads the shared memory in its directory.
     #[arg(
         long,
         value_name = "PATH",
         env = "RTOBD_SOCKET",
-        default_value = "/run/rtobd/control.sock"
+        default_value = rtobd::config::DEFAULT_COMMAND_SOCKET
     )]
     socket: PathBuf,
     #[command(subcommand)]
@@ -152,7 +152,8 @@ fn main() {
             }
         });
         let refresh = Duration::from_millis((*refresh_ms).max(20));
-        if let Err(e) = rtobd::monitor::run(service, status_service, names_rx, refresh) {
+        let ipc_dir = rtobd::ipc::IpcDir::beside_socket(&cli.socket);
+        if let Err(e) = rtobd::monitor::run(&ipc_dir, service, status_service, names_rx, refresh) {
             eprintln!("rtobctl top: {e:#}");
             std::process::exit(1);
         }

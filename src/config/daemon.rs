@@ -52,6 +52,10 @@ impl DaemonSettings {
 /// Longest Unix socket path, bytes (`sun_path` is 108 with its NUL).
 pub const MAX_SOCKET_PATH_BYTES: usize = 107;
 
+/// `[daemon] command-socket` when the key is absent; also where `rtobctl`, `rtob-log` and
+/// the Python reader look by default (its directory holds the shared memory).
+pub const DEFAULT_COMMAND_SOCKET: &str = "/run/rtobd/control.sock";
+
 pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
     let p = |k: &str| format!("daemon.{k}");
     let loop_rate_hz = match raw.loop_rate_hz {
@@ -100,7 +104,7 @@ pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
     let command_socket = raw
         .command_socket
         .clone()
-        .unwrap_or_else(|| PathBuf::from("/run/rtobd/control.sock"));
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_COMMAND_SOCKET));
     let socket_bytes = command_socket.as_os_str().as_encoded_bytes();
     if socket_bytes.contains(&0) {
         return Err(ConfigError::new(
@@ -126,6 +130,12 @@ pub fn daemon(raw: &RawDaemon) -> Result<DaemonSettings> {
                 "{:?} is not an absolute path; give e.g. \"/run/rtobd/control.sock\"",
                 command_socket
             ),
+        ));
+    }
+    if let Some(why) = crate::ipc::IpcDir::beside_socket(&command_socket).invalid_reason() {
+        return Err(ConfigError::new(
+            p("command-socket"),
+            format!("its directory holds the shared memory, in iceoryx2/: {why}"),
         ));
     }
     let command_group = raw

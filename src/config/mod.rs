@@ -53,7 +53,7 @@ pub use axis::{AxisLimits, AxisSettings, MAX_AXES};
 pub use bus::{BusInterface, BusSettings};
 pub use bus_load::cycle_frames;
 pub use clutch::ClutchSettings;
-pub use daemon::{DaemonSettings, ALLOWED_LOOP_RATES_HZ};
+pub use daemon::{DaemonSettings, ALLOWED_LOOP_RATES_HZ, DEFAULT_COMMAND_SOCKET};
 pub use error::ConfigError;
 pub use lookup::{default_search_paths, find_config};
 pub use model::IdentifiedModel;

@@ -156,24 +156,72 @@ fn open_lock(path: &Path) -> std::io::Result<File> {
 /// Create `dir` (0700, or 0750 with group `group_id` so members reach the socket) or
 /// check that the existing one is ours and writable by nobody else; its ancestors must be
 /// writable only by their owners (root or us), or sticky.
+///
+/// An existing directory of ours gets that mode and group too, so a change of
+/// `command-group` (or a directory a reader of the same user made) takes effect.
 pub fn prepare_private_dir(dir: &Path, group_id: Option<u32>) -> Result<(), InstanceError> {
-    if check_private_dir(dir)? {
-        return Ok(());
-    }
     let untrusted = |why: String| InstanceError::Untrusted {
         path: dir.display().to_string(),
         why,
     };
     let mode = if group_id.is_some() { 0o750 } else { 0o700 };
-    std::fs::DirBuilder::new()
-        .mode(mode)
-        .create(dir)
-        .map_err(|e| untrusted(format!("cannot create it: {e}")))?;
+    if check_private_dir(dir)? {
+        let m = std::fs::metadata(dir).map_err(|e| untrusted(e.to_string()))?;
+        // SAFETY: plain getter.
+        if m.uid() != unsafe { libc::geteuid() } {
+            return Ok(()); // root's, checked trusted; not ours to change
+        }
+    } else {
+        std::fs::DirBuilder::new()
+            .mode(mode)
+            .create(dir)
+            .map_err(|e| untrusted(format!("cannot create it: {e}")))?;
+    }
     if let Some(g) = group_id {
         std::os::unix::fs::chown(dir, None, Some(g))
             .map_err(|e| untrusted(format!("cannot give it to gid {g}: {e}")))?;
     }
     // The umask may have narrowed the mode; set exactly what is meant.
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(mode))
+        .map_err(|e| untrusted(e.to_string()))
+}
+
+/// The shared-memory directory `dir` inside the control socket's directory, which is
+/// made private first ([`prepare_private_dir`], with the same group): `dir` is 0700, or
+/// 0770 with group `group_id`, because readers create their own connection files in it;
+/// the socket's directory around it (0750) is what keeps everyone outside the group out.
+pub fn prepare_ipc_dir(dir: &Path, group_id: Option<u32>) -> Result<(), InstanceError> {
+    let untrusted = |why: String| InstanceError::Untrusted {
+        path: dir.display().to_string(),
+        why,
+    };
+    prepare_private_dir(dir.parent().unwrap_or(Path::new("/")), group_id)?;
+    // SAFETY: plain getter.
+    let me = unsafe { libc::geteuid() };
+    match std::fs::symlink_metadata(dir) {
+        Ok(m) if !m.is_dir() || m.uid() != me => {
+            return Err(untrusted(format!(
+                "exists but is not a directory of uid {me} (a {} of uid {}): remove it",
+                if m.is_dir() {
+                    "directory"
+                } else {
+                    "file or link"
+                },
+                m.uid()
+            )))
+        }
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::DirBuilder::new()
+            .mode(0o700)
+            .create(dir)
+            .map_err(|e| untrusted(format!("cannot create it: {e}")))?,
+        Err(e) => return Err(untrusted(e.to_string())),
+    }
+    if let Some(g) = group_id {
+        std::os::unix::fs::chown(dir, None, Some(g))
+            .map_err(|e| untrusted(format!("cannot give it to gid {g}: {e}")))?;
+    }
+    let mode = if group_id.is_some() { 0o770 } else { 0o700 };
     std::fs::set_permissions(dir, std::fs::Permissions::from_mode(mode))
         .map_err(|e| untrusted(e.to_string()))
 }

@@ -263,6 +263,18 @@ pub fn group_id(name: &str) -> Option<u32> {
     (!g.is_null()).then(|| unsafe { (*g).gr_gid })
 }
 
+/// The name of group `gid`, or None when the system has no such group. Uses the
+/// non-reentrant getgrgid: for start-up messages, not for threads racing each other.
+pub fn group_name(gid: u32) -> Option<String> {
+    // SAFETY: getgrgid returns a pointer to static storage or null; copy the name at once.
+    let g = unsafe { libc::getgrgid(gid) };
+    if g.is_null() {
+        return None;
+    }
+    let name = unsafe { std::ffi::CStr::from_ptr((*g).gr_name) };
+    Some(name.to_string_lossy().into_owned())
+}
+
 /// The connected process's credentials, as the kernel reports them.
 pub fn peer(stream: &UnixStream) -> Option<libc::ucred> {
     let mut cred = libc::ucred {

@@ -5,8 +5,8 @@
 
 use crate::bus::MAX_BUSES;
 use crate::ipc::{
-    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, StatusPublisher, StatusSample,
-    MAX_ARMS, MAX_AXES, TIP_FORCE_VALID, TIP_TORQUE_VALID,
+    ArmEstimate, AxisEstimate, EstimatePublisher, EstimateSample, IpcDir, StatusPublisher,
+    StatusSample, MAX_ARMS, MAX_AXES, TIP_FORCE_VALID, TIP_TORQUE_VALID,
 };
 use crate::model::arm::TipWrench;
 use crate::rt::{AxisOutput, BusCounters, ControlState, FaultLatch, LoopStats, Mode, Telemetry};
@@ -393,6 +393,7 @@ impl Telemetry for DaemonTelemetry {
 /// until both channels close. It fills each status sample's telemetry counters, updates
 /// `counters` after every sample and, once a second, removes readers that died.
 pub fn spawn_publisher(
+    ipc_dir: IpcDir,
     estimate_service: String,
     status_service: String,
     estimates: Receiver<EstimateSample>,
@@ -403,8 +404,8 @@ pub fn spawn_publisher(
     let h = std::thread::Builder::new()
         .name("rtobd-ipc".into())
         .spawn(move || {
-            let est = EstimatePublisher::new(&estimate_service);
-            let st = StatusPublisher::new(&status_service);
+            let est = EstimatePublisher::new(&ipc_dir, &estimate_service);
+            let st = StatusPublisher::new(&ipc_dir, &status_service);
             let (mut est, mut st) = match (est, st) {
                 (Ok(a), Ok(b)) => (a, b),
                 (Err(e), _) | (_, Err(e)) => {
@@ -466,6 +467,10 @@ pub fn estimate_queue_capacity(loop_rate_hz: u32) -> usize {
 /// Where the telemetry publishes and what the real-time sink puts in every sample.
 #[derive(Debug, Clone)]
 pub struct TelemetrySetup {
+    /// Where the services live, beside the control socket ([`IpcDir::beside_socket`]).
+    pub ipc_dir: IpcDir,
+    /// The command group, which may enter `ipc_dir` (readers outside it cannot).
+    pub group_id: Option<u32>,
     pub estimate_service: String,
     pub status_service: String,
     /// Sizes the real-time queue ([`estimate_queue_capacity`]).
@@ -477,9 +482,12 @@ pub struct TelemetrySetup {
 }
 
 impl TelemetrySetup {
-    /// The daemon's services, rate, axes and bus load from `cfg`.
-    pub fn of(cfg: &crate::config::Config) -> Self {
-        Self {
+    /// The daemon's directory, services, rate, axes and bus load from `cfg`; fails if
+    /// its command group does not exist.
+    pub fn of(cfg: &crate::config::Config) -> anyhow::Result<Self> {
+        Ok(Self {
+            ipc_dir: IpcDir::beside_socket(&cfg.daemon.command_socket),
+            group_id: super::run::command_group_id(cfg)?,
             estimate_service: cfg.ipc.estimate_service.clone(),
             status_service: cfg.ipc.status_service.clone(),
             loop_rate_hz: cfg.daemon.loop_rate_hz,
@@ -491,7 +499,7 @@ impl TelemetrySetup {
                 .iter()
                 .map(|l| (l.utilisation * 100.0) as f32)
                 .fold(0.0, f32::max),
-        }
+        })
     }
 
     /// Starts the shared-memory publisher thread (ports created and checked now, before
@@ -505,7 +513,10 @@ impl TelemetrySetup {
         let (est_tx, est_rx) =
             crossbeam_channel::bounded(estimate_queue_capacity(self.loop_rate_hz));
         let (st_tx, st_rx) = crossbeam_channel::bounded(16);
+        super::instance::prepare_ipc_dir(self.ipc_dir.path(), self.group_id)
+            .map_err(|e| anyhow::anyhow!("shared-memory directory: {e}"))?;
         let publisher = spawn_publisher(
+            self.ipc_dir,
             self.estimate_service,
             self.status_service,
             est_rx,
@@ -531,7 +542,7 @@ pub fn start_telemetry(
     status: Sender<StatusSnapshot>,
     counters: Arc<TelemetryCounters>,
 ) -> anyhow::Result<(DaemonTelemetry, std::thread::JoinHandle<()>)> {
-    TelemetrySetup::of(cfg).start(status, counters)
+    TelemetrySetup::of(cfg)?.start(status, counters)
 }
 
 #[cfg(test)]

@@ -26,9 +26,14 @@
 //! example) asks for exactly the settings in [`Topic`]; a reader built for another layout
 //! is refused at start-up (payload type name, size and alignment are checked by iceoryx2).
 //!
-//! Threading: iceoryx2's `ipc::Service` ports are single-threaded (`!Send`): create the
-//! publisher on the thread that will publish, before its loop starts.
+//! Every resource lives under one daemon's [`IpcDir`] (beside its control socket), with
+//! rtobd's own iceoryx2 service type [`Fenced`]: readers in the daemon's group get every
+//! sample, other users are refused at the directory (see [`domain`]).
+//!
+//! Threading: the ports are single-threaded (`!Send`): create the publisher on the thread
+//! that will publish, before its loop starts.
 
+pub mod domain;
 mod messages;
 mod publisher;
 mod subscriber;
@@ -48,6 +53,8 @@ pub use publisher::{
     EstimatePublisher, PublishFailure, PublishStats, SamplePublisher, StatusPublisher,
 };
 pub use subscriber::{EstimateSubscriber, ReceiveStats, SampleSubscriber, StatusSubscriber};
+
+pub use domain::{Fenced, IpcDir};
 
 use core::fmt::Debug;
 use iceoryx2::prelude::*;
@@ -95,7 +102,18 @@ pub enum IpcError {
     /// The service name is not a valid iceoryx2 service name.
     #[error("invalid iceoryx2 service name {name:?}: {reason}")]
     InvalidServiceName { name: String, reason: String },
-    /// The iceoryx2 node could not be created (permissions, /dev/shm or /tmp/iceoryx2).
+    /// The daemon's shared-memory directory does not exist: no daemon serves that
+    /// socket (yet); a reader may try again.
+    #[error(
+        "shared-memory directory {dir} does not exist: is rtobd running, and is {dir}'s \
+         parent its control socket's directory (--socket / RTOBD_SOCKET)?"
+    )]
+    NoDaemon { dir: String },
+    /// The daemon's shared-memory directory is unreachable (not in the daemon's group)
+    /// or unusable.
+    #[error("shared-memory directory {dir}: {reason}")]
+    Directory { dir: String, reason: String },
+    /// The iceoryx2 node could not be created (permissions in the directory).
     #[error("cannot create iceoryx2 node: {reason}")]
     Node { reason: String },
     /// The service exists with incompatible settings or payload type, or could not be made.
@@ -107,16 +125,23 @@ pub enum IpcError {
     Port { name: String, reason: String },
 }
 
-/// A node for one publisher or subscriber. Signal handling is disabled: the daemon and the
-/// tools own SIGINT/SIGTERM, iceoryx2 must not install handlers behind their back.
-fn create_node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
+/// A node for one publisher or subscriber, its resources under `dir`. Signal handling is
+/// disabled: the daemon and the tools own SIGINT/SIGTERM, iceoryx2 must not install
+/// handlers behind their back.
+///
+/// The directory must exist: the daemon creates it (with the right owner, group and
+/// mode) before its publishers; iceoryx2 would otherwise create it open to everyone.
+fn create_node(dir: &IpcDir, name: &str) -> Result<Node<Fenced>, IpcError> {
+    let config = dir.config()?;
+    dir.check_readable()?;
     let node_name = NodeName::new(name).map_err(|e| IpcError::Node {
         reason: format!("node name {name:?}: {e:?}"),
     })?;
     NodeBuilder::new()
         .name(&node_name)
+        .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Fenced>()
         .map_err(|e| IpcError::Node {
             reason: format!("{e:?}"),
         })
@@ -130,13 +155,13 @@ fn service_name(name: &str) -> Result<ServiceName, IpcError> {
 }
 
 pub(crate) type DataService<T> =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
-type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Fenced, T, ()>;
+type EventService = iceoryx2::service::port_factory::event::PortFactory<Fenced>;
 
 /// Opens or creates the publish-subscribe service with the topic's settings. Every setting
 /// is explicit, so that whichever side creates the service, the others can open it.
 fn open_data_service<T: Topic>(
-    node: &Node<ipc::Service>,
+    node: &Node<Fenced>,
     name: &str,
 ) -> Result<DataService<T>, IpcError> {
     node.service_builder(&service_name(name)?)
@@ -155,7 +180,7 @@ fn open_data_service<T: Topic>(
 }
 
 /// Opens or creates the event service that wakes readers.
-fn open_event_service(node: &Node<ipc::Service>, name: &str) -> Result<EventService, IpcError> {
+fn open_event_service(node: &Node<Fenced>, name: &str) -> Result<EventService, IpcError> {
     node.service_builder(&service_name(name)?)
         .event()
         .max_notifiers(1)

@@ -2,7 +2,7 @@
 
 use super::{
     create_node, event_service_name, open_data_service, open_event_service, DataService,
-    EstimateSample, IpcError, StatusSample, Topic,
+    EstimateSample, Fenced, IpcDir, IpcError, StatusSample, Topic,
 };
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -59,11 +59,11 @@ impl PublishStats {
 /// thread that publishes.
 pub struct SamplePublisher<T: Topic> {
     // Ports before the node: fields drop in order, and ports must go before their node.
-    publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    publisher: Publisher<Fenced, T, ()>,
+    notifier: Notifier<Fenced>,
     data: DataService<T>,
     stats: PublishStats,
-    node: Node<ipc::Service>,
+    node: Node<Fenced>,
 }
 
 /// Publisher of per-cycle estimates.
@@ -79,8 +79,8 @@ impl<T: Topic> SamplePublisher<T> {
     ///
     /// Not real-time: allocates, creates shared memory and files. Fails if the services
     /// exist with other settings or another payload layout, or already have a publisher.
-    pub fn new(service: &str) -> Result<Self, IpcError> {
-        let node = create_node("rtobd")?;
+    pub fn new(dir: &IpcDir, service: &str) -> Result<Self, IpcError> {
+        let node = create_node(dir, "rtobd")?;
         let data = open_data_service::<T>(&node, service)?;
         let event_name = event_service_name(service);
         let event = open_event_service(&node, &event_name)?;
@@ -108,11 +108,6 @@ impl<T: Topic> SamplePublisher<T> {
             stats: PublishStats::default(),
             node,
         })
-    }
-
-    /// Creates the publisher on the topic's default service ([`Topic::SERVICE`]).
-    pub fn with_default_name() -> Result<Self, IpcError> {
-        Self::new(T::SERVICE)
     }
 
     /// **Real-time safe.** Copies `sample` into a loaned shared-memory slot, delivers it to

@@ -1,8 +1,8 @@
 //! Reading side, for loggers, GUIs and tests (not real-time).
 
 use super::{
-    create_node, event_service_name, open_data_service, open_event_service, EstimateSample,
-    IpcError, StatusSample, Topic,
+    create_node, event_service_name, open_data_service, open_event_service, EstimateSample, Fenced,
+    IpcDir, IpcError, StatusSample, Topic,
 };
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
@@ -30,10 +30,10 @@ pub struct ReceiveStats {
 /// while the queue is full, new samples miss it (visible as cycle gaps, and counted by the
 /// publisher).
 pub struct SampleSubscriber<T: Topic> {
-    subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    subscriber: Subscriber<Fenced, T, ()>,
+    listener: Listener<Fenced>,
     stats: ReceiveStats,
-    _node: Node<ipc::Service>,
+    _node: Node<Fenced>,
 }
 
 /// Subscriber of per-cycle estimates.
@@ -45,8 +45,8 @@ pub type StatusSubscriber = SampleSubscriber<StatusSample>;
 impl<T: Topic> SampleSubscriber<T> {
     /// Opens (or creates) the publish-subscribe service `service` and its event service
     /// ([`event_service_name`]) and creates the subscriber and listener.
-    pub fn new(service: &str) -> Result<Self, IpcError> {
-        let node = create_node("rtobd-reader")?;
+    pub fn new(dir: &IpcDir, service: &str) -> Result<Self, IpcError> {
+        let node = create_node(dir, "rtobd-reader")?;
         let data = open_data_service::<T>(&node, service)?;
         let event_name = event_service_name(service);
         let event = open_event_service(&node, &event_name)?;
@@ -71,11 +71,6 @@ impl<T: Topic> SampleSubscriber<T> {
             stats: ReceiveStats::default(),
             _node: node,
         })
-    }
-
-    /// Opens the topic's default service ([`Topic::SERVICE`]).
-    pub fn with_default_name() -> Result<Self, IpcError> {
-        Self::new(T::SERVICE)
     }
 
     /// The oldest queued sample, or `None` when nothing is queued. Never blocks.

@@ -49,8 +49,9 @@ unsafe impl GlobalAlloc for CountingAllocator {
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
-/// A service name unique to this process and call.
+/// A shared-memory directory and a service name unique to this process and call.
 struct TestNames {
+    dir: crate::testing::TestIpcDir,
     data: String,
 }
 
@@ -59,12 +60,17 @@ impl TestNames {
         static COUNTER: AtomicU32 = AtomicU32::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         Self {
+            dir: crate::testing::TestIpcDir::new(),
             data: format!("rtobd-test/{}/{n}/{tag}", std::process::id()),
         }
     }
 
     fn names(&self) -> &str {
         &self.data
+    }
+
+    fn dir(&self) -> &IpcDir {
+        &self.dir
     }
 }
 
@@ -101,8 +107,8 @@ fn counting_sample(cycle: u64, axes: u32) -> EstimateSample {
 #[test]
 fn publish_subscribe_round_trip_preserves_values_and_order() {
     let names = TestNames::new("roundtrip");
-    let mut publisher = EstimatePublisher::new(names.names()).unwrap();
-    let mut subscriber = EstimateSubscriber::new(names.names()).unwrap();
+    let mut publisher = EstimatePublisher::new(names.dir(), names.names()).unwrap();
+    let mut subscriber = EstimateSubscriber::new(names.dir(), names.names()).unwrap();
     assert_eq!(subscriber.receive(), None);
 
     let mut received = Vec::new();
@@ -130,8 +136,8 @@ fn publish_subscribe_round_trip_preserves_values_and_order() {
 #[test]
 fn status_round_trip() {
     let names = TestNames::new("status");
-    let mut subscriber = StatusSubscriber::new(names.names()).unwrap();
-    let mut publisher = StatusPublisher::new(names.names()).unwrap();
+    let mut subscriber = StatusSubscriber::new(names.dir(), names.names()).unwrap();
+    let mut publisher = StatusPublisher::new(names.dir(), names.names()).unwrap();
     let status = StatusSample {
         mode: Mode::FaultStop.as_u32(),
         fault_flags: fault::BUS_OFF | fault::ESTOP,
@@ -153,8 +159,8 @@ fn status_round_trip() {
 #[test]
 fn a_subscriber_that_never_reads_neither_blocks_nor_fails_the_publisher() {
     let names = TestNames::new("slow");
-    let mut publisher = EstimatePublisher::new(names.names()).unwrap();
-    let mut lazy = EstimateSubscriber::new(names.names()).unwrap();
+    let mut publisher = EstimatePublisher::new(names.dir(), names.names()).unwrap();
+    let mut lazy = EstimateSubscriber::new(names.dir(), names.names()).unwrap();
 
     let buffer = <EstimateSample as Topic>::SUBSCRIBER_BUFFER as u64;
     let start = Instant::now();
@@ -197,8 +203,8 @@ fn a_subscriber_that_never_reads_neither_blocks_nor_fails_the_publisher() {
 #[test]
 fn steady_state_publish_allocates_at_most_one_block_and_frees_it() {
     let names = TestNames::new("alloc");
-    let mut publisher = EstimatePublisher::new(names.names()).unwrap();
-    let mut subscriber = EstimateSubscriber::new(names.names()).unwrap();
+    let mut publisher = EstimatePublisher::new(names.dir(), names.names()).unwrap();
+    let mut subscriber = EstimateSubscriber::new(names.dir(), names.names()).unwrap();
     // The first publish after a reader connects sets up the connection (allocates).
     publisher.publish(&counting_sample(0, 8)).unwrap();
     // Fewer calls than the reader buffers, so every one reaches it.
@@ -220,7 +226,7 @@ fn steady_state_publish_allocates_at_most_one_block_and_frees_it() {
 #[test]
 fn wait_blocks_until_the_publisher_notifies() {
     let names = TestNames::new("wait");
-    let mut subscriber = EstimateSubscriber::new(names.names()).unwrap();
+    let mut subscriber = EstimateSubscriber::new(names.dir(), names.names()).unwrap();
 
     // Nothing published: wait times out with no samples.
     let t = Instant::now();
@@ -229,9 +235,10 @@ fn wait_blocks_until_the_publisher_notifies() {
 
     // The publisher lives on its own thread (iceoryx2 ports are !Send: created there).
     let data = names.data.clone();
+    let dir = names.dir().clone();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let handle = std::thread::spawn(move || {
-        let mut p = EstimatePublisher::new(&data).unwrap();
+        let mut p = EstimatePublisher::new(&dir, &data).unwrap();
         ready_tx.send(()).unwrap();
         std::thread::sleep(Duration::from_millis(100));
         p.publish(&counting_sample(42, 1)).unwrap()
@@ -249,25 +256,27 @@ fn wait_blocks_until_the_publisher_notifies() {
 #[test]
 fn readers_with_another_layout_or_settings_are_refused() {
     let names = TestNames::new("mismatch");
-    let _publisher = EstimatePublisher::new(names.names()).unwrap();
+    let _publisher = EstimatePublisher::new(names.dir(), names.names()).unwrap();
     // Same service name, different payload type: iceoryx2 refuses to open it.
     assert!(matches!(
-        StatusSubscriber::new(names.names()),
+        StatusSubscriber::new(names.dir(), names.names()),
         Err(IpcError::Service { .. })
     ));
     // One publisher per topic.
     assert!(matches!(
-        EstimatePublisher::new(names.names()),
+        EstimatePublisher::new(names.dir(), names.names()),
         Err(IpcError::Port { .. }) | Err(IpcError::Service { .. })
     ));
     assert!(matches!(
-        EstimatePublisher::new(""),
+        EstimatePublisher::new(names.dir(), ""),
         Err(IpcError::InvalidServiceName { .. })
     ));
 }
 
 /// Environment variable naming the service the helper subscriber process opens.
 const CHILD_ENV: &str = "RTOBD_IPC_TEST_CHILD_SERVICE";
+/// ... and the shared-memory directory it opens it in.
+const CHILD_DIR_ENV: &str = "RTOBD_IPC_TEST_CHILD_DIR";
 
 /// Not a test on its own: when run as a child process by
 /// `a_killed_subscriber_process_does_not_affect_the_publisher` it opens a subscriber,
@@ -277,7 +286,8 @@ fn child_subscriber_process_helper() {
     let Ok(data) = std::env::var(CHILD_ENV) else {
         return;
     };
-    let mut s = EstimateSubscriber::new(&data).unwrap();
+    let dir = IpcDir::at(std::env::var(CHILD_DIR_ENV).unwrap());
+    let mut s = EstimateSubscriber::new(&dir, &data).unwrap();
     println!("CHILD-READY");
     use std::io::Write;
     std::io::stdout().flush().unwrap();
@@ -301,7 +311,7 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
     use std::process::{Command, Stdio};
 
     let names = TestNames::new("dead");
-    let mut publisher = EstimatePublisher::new(names.names()).unwrap();
+    let mut publisher = EstimatePublisher::new(names.dir(), names.names()).unwrap();
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
@@ -310,6 +320,7 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
             "--test-threads=1",
         ])
         .env(CHILD_ENV, &names.data)
+        .env(CHILD_DIR_ENV, names.dir().path())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -370,7 +381,7 @@ fn a_killed_subscriber_process_does_not_affect_the_publisher() {
         (0, 0, after.reader_misses)
     );
     // A new reader still gets fresh data.
-    let mut fresh = EstimateSubscriber::new(names.names()).unwrap();
+    let mut fresh = EstimateSubscriber::new(names.dir(), names.names()).unwrap();
     publisher.publish(&counting_sample(cycle, 2)).unwrap();
     assert_eq!(fresh.receive().map(|s| s.cycle), Some(cycle));
 }

@@ -93,10 +93,9 @@ mod tests {
 
     #[test]
     fn publish_and_receive_round_trip() {
-        let p = format!("rtobd-truth-test-{}", std::process::id());
-        let name = format!("{p}/truth");
-        let mut publisher = TruthPublisher::new(&name).unwrap();
-        let mut subscriber = TruthSubscriber::new(&name).unwrap();
+        let dir = crate::testing::TestIpcDir::new();
+        let mut publisher = TruthPublisher::new(&dir, TRUTH_SERVICE).unwrap();
+        let mut subscriber = TruthSubscriber::new(&dir, TRUTH_SERVICE).unwrap();
         let mut s = TruthSample {
             drive_count: 1,
             ..Default::default()

@@ -15,6 +15,9 @@ use std::path::{Path, PathBuf};
 /// (two CiA 402 axes, nodes 1 and 2, an operator's hand on the master).
 const SHIPPED_SIMULATION: &str = include_str!("../../config/sim.toml");
 
+/// `truth-dir` when unset: on a RAM file system, writable by any user.
+pub const DEFAULT_TRUTH_DIR: &str = "/dev/shm/vcan-sim/iceoryx2";
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, rename_all = "kebab-case", deny_unknown_fields)]
 pub struct SimConfig {
@@ -33,6 +36,9 @@ pub struct SimConfig {
     pub substep_us: Option<f64>,
     /// iceoryx2 service for ground truth; empty disables it.
     pub truth_service: String,
+    /// The shared-memory directory the truth service lives in (created 0700 if missing,
+    /// with its parent): readers open the same one (`rtobd::ipc::IpcDir::at`).
+    pub truth_dir: PathBuf,
     /// Whose time the plants follow: the host's, or the master's SYNC.
     pub clock: ClockKind,
     /// sync-locked: simulated time per SYNC, us; unset: the cycle period the master
@@ -68,6 +74,7 @@ impl Default for SimConfig {
             step_us: 100,
             substep_us: None,
             truth_service: "vcan-sim/truth".into(),
+            truth_dir: PathBuf::from(DEFAULT_TRUTH_DIR),
             clock: ClockKind::Wall,
             sync_period_us: None,
             free_run_after_ms: 500,

@@ -34,8 +34,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 ///
 /// Simulator keys of the `--config` file: robot, interface (one-bus robots; default: the
 /// robot's `bus.interface` for a SocketCAN robot, else vcan0), step-us, substep-us (plant
-/// RK4 step of every joint, default each axis's `[axis.sim] substep-us`), truth-service, clock = wall | sync-locked (one SYNC period of physics per
-/// SYNC received, whatever the host's speed), sync-period-us (default: the master's
+/// RK4 step of every joint, default each axis's `[axis.sim] substep-us`), truth-service,
+/// truth-dir (its shared-memory directory, default /dev/shm/vcan-sim/iceoryx2), clock =
+/// wall | sync-locked (one SYNC period of physics per SYNC received, whatever the host's
+/// speed), sync-period-us (default: the master's
 /// 0x1006), free-run-after-ms (sync-locked: host time without SYNC after which time follows
 /// the host, default 500), realtime-priority (SCHED_FIFO 1..=99), cpu-affinity.
 ///
@@ -141,7 +143,10 @@ fn main() -> anyhow::Result<()> {
     let mut truth = if cfg.truth_service.is_empty() {
         None
     } else {
-        let p = TruthPublisher::new(&cfg.truth_service).map_err(|e| {
+        let dir = rtobd::ipc::IpcDir::at(&cfg.truth_dir);
+        rtobd::daemon::instance::prepare_ipc_dir(dir.path(), None)
+            .map_err(|e| anyhow::anyhow!("truth-dir: {e}"))?;
+        let p = TruthPublisher::new(&dir, &cfg.truth_service).map_err(|e| {
             anyhow::anyhow!(
                 "truth service `{}`: {e} (set truth-service = \"\" to run without)",
                 cfg.truth_service

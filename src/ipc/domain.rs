@@ -1,0 +1,203 @@
+//! Where one daemon's shared memory lives, and who may reach it.
+//!
+//! iceoryx2's standard `ipc::Service` puts its shared memory in `/dev/shm` and creates
+//! every file for its creator alone (mode 0600): a logger running as another user than
+//! the daemon gets `InternalError`, or, as root, connects and never receives a sample
+//! (the daemon cannot open root's files). Its only alternative, the `dev_permissions`
+//! feature, makes every file readable and writable by everyone, and `/dev/shm` cannot be
+//! fenced.
+//!
+//! So rtobd defines its own service type, [`Fenced`]: the same iceoryx2 building blocks
+//! as `ipc::Service`, but every resource (static and dynamic service configuration, data
+//! segments, connections, event state and sockets, node records) is a file under one
+//! root directory, an [`IpcDir`]. rtobd builds iceoryx2 with `dev_permissions`, so those
+//! files are open to all, and the directory is the fence: the daemon creates it 0700, or
+//! 0750 with its command group (`[daemon] command-group`), so members of that group read
+//! (and could disturb) the telemetry and nobody else can enter. The directory sits beside
+//! the control socket (`<command-socket's directory>/iceoryx2`): one address, the socket,
+//! names a daemon for commands and for telemetry alike.
+//!
+//! The directory should be on a RAM file system (tmpfs: `/run`, `/dev/shm`,
+//! `$XDG_RUNTIME_DIR`). On a disk, the kernel writes the shared pages back, and the first
+//! write to a page after its writeback faults, which can stall the real-time thread on
+//! the file system's journal ([`ram_backed`] lets the daemon say so).
+//!
+//! A reader outside the group is refused when it opens the directory, with a message
+//! naming the directory, its owner, group and mode ([`IpcDir::check_readable`]).
+
+use super::IpcError;
+use iceoryx2::config::Config;
+use iceoryx2::prelude::Path as IoxPath;
+use iceoryx2::prelude::SemanticString;
+use iceoryx2_bb_lock_free::mpmc::counting_bit_set::RelocatableCountingBitSet;
+use iceoryx2_cal::event::trigger::unix_datagram_socket::GenericUnixDatagramSocketTrigger;
+use iceoryx2_cal::event::trigger::State;
+use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+use iceoryx2_cal::*;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+
+/// rtobd's iceoryx2 service type: `ipc::Service` with every resource file-backed under
+/// the [`IpcDir`] (nothing in `/dev/shm`), see the module documentation.
+#[derive(Debug, Clone)]
+pub struct Fenced {}
+
+type FileStorage<T> = dynamic_storage::file::Storage<T>;
+type FileMemory<A> = shared_memory::file::Memory<A>;
+
+impl iceoryx2::service::Service for Fenced {
+    type StaticStorage = static_storage::file::Storage;
+    type ConfigSerializer = serialize::recommended::Recommended;
+    type PersistentDynamicStorage<
+        T: core::fmt::Debug + Send + Sync + iceoryx2::prelude::ZeroCopySend + 'static,
+    > = FileStorage<T>;
+    type Bag = bag::recommended::Recommended;
+    type DynamicStorage<
+        T: core::fmt::Debug + Send + Sync + iceoryx2::prelude::ZeroCopySend + 'static,
+    > = FileStorage<T>;
+    type ServiceNameHasher = hash::recommended::Recommended;
+    type SharedMemory = FileMemory<PoolAllocator>;
+    type ResizableSharedMemory =
+        resizable_shared_memory::dynamic::DynamicMemory<PoolAllocator, FileMemory<PoolAllocator>>;
+    type Connection = zero_copy_connection::file::Connection;
+    type Event = GenericUnixDatagramSocketTrigger<
+        RelocatableCountingBitSet,
+        FileStorage<State<RelocatableCountingBitSet, ()>>,
+    >;
+    type Monitoring = monitoring::file_lock::FileLockMonitoring;
+    type Reactor = reactor::recommended::Ipc;
+    type ArcThreadSafetyPolicy<
+        T: Send + core::fmt::Debug + iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable,
+    > = arc_sync_policy::single_threaded::SingleThreaded<T>;
+    type BlackboardMgmt<
+        KeyType: Send + Sync + core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+    > = FileStorage<KeyType>;
+    type BlackboardPayload = FileMemory<BumpAllocator>;
+    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+}
+
+impl iceoryx2::service::internal::ServiceInternal<Fenced> for Fenced {}
+
+/// Longest directory path accepted: iceoryx2's event sockets inside it, named
+/// `iox2_<id>.event` with a decimal u128 id (up to 39 digits), must fit a Unix socket
+/// address (107 bytes and a NUL): 107 - 5 - 39 - 6 - 1 (the separating slash).
+pub const MAX_IPC_DIR_BYTES: usize = 56;
+
+/// The root directory of one daemon's iceoryx2 resources.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcDir(PathBuf);
+
+impl IpcDir {
+    /// The directory of the daemon whose control socket is `socket`:
+    /// `<socket's directory>/iceoryx2`.
+    pub fn beside_socket(socket: &Path) -> Self {
+        let parent = socket.parent().unwrap_or_else(|| Path::new("."));
+        Self(parent.join("iceoryx2"))
+    }
+
+    /// A directory given directly (tests, benchmarks).
+    pub fn at(dir: impl Into<PathBuf>) -> Self {
+        Self(dir.into())
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// Why this path cannot hold the resources (not absolute, not UTF-8, too long), or
+    /// `None`. Pure: `check-config` runs it.
+    pub fn invalid_reason(&self) -> Option<String> {
+        let s = self.0.to_str()?;
+        if !self.0.is_absolute() {
+            return Some(format!("{s:?} is not an absolute path"));
+        }
+        if s.len() > MAX_IPC_DIR_BYTES {
+            return Some(format!(
+                "{s:?} is {} bytes, more than {MAX_IPC_DIR_BYTES}: iceoryx2's event sockets \
+                 inside it would not fit a Unix socket address; choose a shorter \
+                 command-socket path",
+                s.len()
+            ));
+        }
+        None
+    }
+
+    /// The iceoryx2 configuration that puts everything under this directory.
+    pub(crate) fn config(&self) -> Result<Config, IpcError> {
+        let bad = |reason: String| IpcError::Directory {
+            dir: self.0.display().to_string(),
+            reason,
+        };
+        if self.0.to_str().is_none() {
+            return Err(bad("is not valid UTF-8".into()));
+        }
+        if let Some(reason) = self.invalid_reason() {
+            return Err(bad(reason));
+        }
+        let mut text = self.0.to_str().unwrap_or_default().to_string();
+        if !text.ends_with('/') {
+            text.push('/');
+        }
+        let root = IoxPath::new(text.as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
+        let mut config = Config::default();
+        config.global.set_root_path(&root);
+        Ok(config)
+    }
+
+    /// For readers: fails with a message a user can act on when the directory does not
+    /// exist (no daemon, or another socket) or this user may not enter it (not in the
+    /// daemon's group: the message names the directory that refused, its owner, group and
+    /// mode).
+    pub fn check_readable(&self) -> Result<(), IpcError> {
+        let fail = |reason: String| IpcError::Directory {
+            dir: self.0.display().to_string(),
+            reason,
+        };
+        // The outermost directory this user cannot enter, if any.
+        let mut ancestors: Vec<&Path> = self.0.ancestors().collect();
+        ancestors.reverse();
+        for a in ancestors {
+            let meta = match std::fs::metadata(a) {
+                Ok(m) => m,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    return Err(IpcError::NoDaemon {
+                        dir: self.0.display().to_string(),
+                    })
+                }
+                Err(e) => return Err(fail(format!("{}: {e}", a.display()))),
+            };
+            if let Err(e) = std::fs::read_dir(a) {
+                let gid = meta.gid();
+                let group = crate::daemon::server::group_name(gid);
+                return Err(fail(format!(
+                    "cannot enter {} ({e}): it belongs to uid {} group {} (mode {:o}); only \
+                     the daemon's user and the members of its command group read its \
+                     telemetry (`usermod -aG {} $USER`, then log in again)",
+                    a.display(),
+                    meta.uid(),
+                    group.clone().unwrap_or_else(|| format!("gid {gid}")),
+                    meta.mode() & 0o7777,
+                    group.unwrap_or_else(|| gid.to_string()),
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether `dir` (or its nearest existing ancestor) is on a RAM file system (tmpfs or
+/// ramfs); `None` when that cannot be told.
+pub fn ram_backed(dir: &Path) -> Option<bool> {
+    const TMPFS_MAGIC: i64 = 0x0102_1994;
+    const RAMFS_MAGIC: i64 = 0x8584_58f6;
+    let existing = dir.ancestors().find(|a| a.exists())?;
+    let c = std::ffi::CString::new(existing.as_os_str().as_encoded_bytes()).ok()?;
+    // SAFETY: `c` is a valid NUL-terminated path, `st` a zeroed statfs the call fills.
+    let mut st: libc::statfs = unsafe { core::mem::zeroed() };
+    if unsafe { libc::statfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    let kind = st.f_type as i64;
+    Some(kind == TMPFS_MAGIC || kind == RAMFS_MAGIC)
+}
