@@ -198,13 +198,32 @@ fn a_socket_path_the_kernel_cannot_bind_is_refused() {
         "loop-rate-hz = 1000\ncommand-socket = \"/run/a\\u0000b\"",
     )]);
     assert_error(&e, "daemon.command-socket", &["contains a NUL character"]);
-    let ok = format!("/run/{}/c.sock", "d".repeat(95));
-    assert_eq!(ok.len(), 107);
+    // A socket the kernel can bind, in a directory too long for the shared memory beside
+    // it: iceoryx2's event sockets there would not fit a socket address.
+    let bindable = format!("/run/{}/c.sock", "d".repeat(95));
+    assert_eq!(bindable.len(), 107);
+    let e = error_of(&[(
+        RATE,
+        &format!("loop-rate-hz = 1000\ncommand-socket = \"{bindable}\""),
+    )]);
+    assert_error(
+        &e,
+        "daemon.command-socket",
+        &["holds the shared memory", "is 109 bytes, more than 56"],
+    );
+    // The longest directory that holds both: /run/ + 42 + /iceoryx2 = 56 bytes.
+    let ok = format!("/run/{}/control.sock", "d".repeat(42));
     let c = config_of(&[(
         RATE,
         &format!("loop-rate-hz = 1000\ncommand-socket = \"{ok}\""),
     )]);
     assert_eq!(c.daemon.command_socket.to_str(), Some(ok.as_str()));
+    let one_more = format!("/run/{}/control.sock", "d".repeat(43));
+    let e = error_of(&[(
+        RATE,
+        &format!("loop-rate-hz = 1000\ncommand-socket = \"{one_more}\""),
+    )]);
+    assert_error(&e, "daemon.command-socket", &["is 57 bytes, more than 56"]);
 }
 
 #[test]
