@@ -1032,3 +1032,94 @@ fn rtobctl_refuses_a_socket_served_by_another_user() {
     let _ = fake.wait();
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Telemetry across users, with real (numeric) users: the daemon runs as uid 61001 with
+/// the command group `users`; a reader in that group (uid 61002) and root get every
+/// sample; a reader outside it (uid 61003) is refused at once, with a message naming the
+/// directory, its group and the fix. `setpriv` (util-linux) switches the users.
+#[test]
+#[ignore = "needs root to run the daemon and its readers as other users; scripts/test.sh runs it as root"]
+fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    assert_eq!(unsafe { libc::geteuid() }, 0, "run as root");
+    let group = "users";
+    let gid = rtobd::daemon::server::group_id(group).expect("Debian's group `users`");
+    let dir = std::env::temp_dir().join(format!("rtobd-xu-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run_dir = dir.join("run");
+    let socket = run_dir.join("control.sock");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, PermissionsExt::from_mode(0o755)).unwrap();
+    let cfg = dir.join("sim.toml");
+    std::fs::write(
+        &cfg,
+        config(&socket.display().to_string(), "xu").replace(
+            "[daemon]\n",
+            &format!("[daemon]\ncommand-group = \"{group}\"\n"),
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&cfg, PermissionsExt::from_mode(0o644)).unwrap();
+    // The daemon's run directory is its own (0750, group `users`): let it create it in a
+    // directory it may write to.
+    std::os::unix::fs::chown(&dir, Some(61001), Some(61001)).unwrap();
+    let as_user = |uid: u32, groups: &str| {
+        let mut c = Command::new("setpriv");
+        c.arg(format!("--reuid={uid}"))
+            .arg(format!("--regid={uid}"))
+            .arg(if groups.is_empty() {
+                "--clear-groups".to_string()
+            } else {
+                format!("--groups={groups}")
+            });
+        c
+    };
+    let mut cmd = as_user(61001, &gid.to_string());
+    cmd.arg(env!("CARGO_BIN_EXE_rtobd"))
+        .arg("--config")
+        .arg(&cfg)
+        .env("RTOBD_LOG", "info");
+    let mut daemon = ChildProcess::spawn(cmd, socket.display().to_string());
+    daemon.wait_for("mode idle -> bilateral", Duration::from_secs(20));
+    let p = services("xu");
+    let read = |mut c: Command| {
+        c.arg(env!("CARGO_BIN_EXE_rtob-log"))
+            .arg("--socket")
+            .arg(&socket)
+            .args(["--service", &format!("{p}/estimate")])
+            .args(["--status-service", &format!("{p}/status")])
+            .args(["--samples", "2000", "--duration", "30"])
+            .output()
+            .unwrap()
+    };
+    for (who, c) in [
+        ("a member of the group", as_user(61002, &gid.to_string())),
+        ("root", Command::new("env")),
+    ] {
+        let out = read(c);
+        let log = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{who}: {log}");
+        assert!(
+            log.contains("rtob-log: 2000 estimate samples") && log.contains("drops 0,"),
+            "{who}: every sample, none lost:\n{log}"
+        );
+    }
+    let out = read(as_user(61003, ""));
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "an outsider must be refused:\n{log}");
+    assert!(
+        log.contains(&format!("cannot enter {}", run_dir.display()))
+            && log.contains(&format!("group {group} (mode 750)"))
+            && log.contains(&format!("usermod -aG {group}")),
+        "the refusal names the directory, its group and the fix:\n{log}"
+    );
+    let meta = std::fs::metadata(run_dir.join("iceoryx2")).unwrap();
+    assert_eq!(
+        (meta.uid(), meta.gid(), meta.mode() & 0o7777),
+        (61001, gid, 0o770),
+        "the shared-memory directory: the daemon's, group-writable inside the 0750 fence"
+    );
+    daemon.signal(libc::SIGTERM);
+    let _ = daemon.child.wait();
+    std::fs::remove_dir_all(&dir).unwrap();
+}

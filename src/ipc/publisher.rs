@@ -55,7 +55,7 @@ impl PublishStats {
 /// blocked readers. Everything (node, services, ports, shared memory) is set up by
 /// [`new`](Self::new); publishing then only writes into pre-allocated shared memory.
 ///
-/// Not `Send` (iceoryx2 `ipc::Service` ports are single-threaded): create it on the
+/// Not `Send` (iceoryx2 ports are single-threaded): create it on the
 /// thread that publishes.
 pub struct SamplePublisher<T: Topic> {
     // Ports before the node: fields drop in order, and ports must go before their node.
