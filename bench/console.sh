@@ -26,7 +26,7 @@ ct=$(awk '
     }' "$work/cyclictest.txt")
 
 echo "rtobd config/console.toml, ${secs} s ..." >&2
-sed "s|/tmp/rtobd-console/control.sock|$work/control.sock|" config/console.toml > "$work/console.toml"
+sed "s|/dev/shm/rtobd-console/control.sock|$work/control.sock|" config/console.toml > "$work/console.toml"
 printf '\n[ipc]\nestimate-service = "bench-%s/estimate"\nstatus-service = "bench-%s/status"\n' $$ $$ >> "$work/console.toml"
 ./target/release/rtobd --config "$work/console.toml" --duration $((secs + 3)) > /dev/null 2> "$work/rtobd.log" &
 pid=$!

@@ -11,7 +11,7 @@ reps=${REPS:-5}
 printf '| sim-mode | stall ms | runs | faults latched (kinds) |\n|---|---|---|---|\n'
 for mode in realtime paced; do
     dir=$(mktemp -d)
-    sed -e "s|/tmp/rtobd-sim/control.sock|$dir/control.sock|" \
+    sed -e "s|/dev/shm/rtobd-sim/control.sock|$dir/control.sock|" \
         -e "s|^sim-mode = .*|sim-mode = \"$mode\"|" config/sim.toml > "$dir/sim.toml"
     printf '\n[ipc]\nestimate-service = "stall-%s/estimate"\nstatus-service = "stall-%s/status"\n' "$mode" "$mode" >> "$dir/sim.toml"
     RTOBD_DEBUG_COMMANDS=1 "$rtobd" --config "$dir/sim.toml" 2>"$dir/log" &

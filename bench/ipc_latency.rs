@@ -69,7 +69,7 @@ fn daemon_at_1khz() {
     let base =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml")).unwrap();
     let cfg = base.replace(
-        "command-socket = \"/tmp/rtobd-sim/control.sock\"",
+        "command-socket = \"/dev/shm/rtobd-sim/control.sock\"",
         &format!("command-socket = \"{socket}\""),
     ) + &format!(
         "\n[ipc]\nestimate-service = \"{prefix}/estimate\"\nstatus-service = \"{prefix}/status\"\n"

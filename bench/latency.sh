@@ -24,7 +24,7 @@ ct=$(awk '
     }' "$work/cyclictest.txt")
 
 # rtobd on its simulated drives, for the same time; its own histogram (1 us buckets).
-sed "s|/tmp/rtobd-sim/control.sock|$work/control.sock|" config/sim.toml > "$work/sim.toml"
+sed "s|/dev/shm/rtobd-sim/control.sock|$work/control.sock|" config/sim.toml > "$work/sim.toml"
 printf '\n[ipc]\nestimate-service = "bench-%s/estimate"\nstatus-service = "bench-%s/status"\n' $$ $$ >> "$work/sim.toml"
 ./target/release/rtobd --config "$work/sim.toml" --duration $((secs + 2)) > /dev/null 2> "$work/rtobd.log" &
 pid=$!

@@ -14,7 +14,7 @@ rtobctl=${3:-target/release/rtobctl}
 rtoblog=${4:-target/release/rtob-log}
 dir=$(mktemp -d)
 tag=soak-$$
-sed -e "s|/tmp/rtobd-sim/control.sock|$dir/control.sock|" config/sim.toml >"$dir/sim.toml"
+sed -e "s|/dev/shm/rtobd-sim/control.sock|$dir/control.sock|" config/sim.toml >"$dir/sim.toml"
 printf '\n[ipc]\nestimate-service = "%s/estimate"\nstatus-service = "%s/status"\n' "$tag" "$tag" >>"$dir/sim.toml"
 RTOBD_DEBUG_COMMANDS=1 "$rtobd" --config "$dir/sim.toml" 2>"$dir/daemon.log" &
 daemon=$!

@@ -4,7 +4,8 @@
 //! `StatusSample` at 10 Hz for `--duration` seconds (default 5) or `--samples N` estimate
 //! samples, on the default services or `--service NAME` (`NAME/event`; status on
 //! `NAME/status`, `NAME/status/event`), in the shared-memory directory of the control
-//! socket `--socket PATH` (default rtobd's; the directory is made as the daemon makes it). `--wait-readers N` waits (up to 60 s) until N
+//! socket `--socket PATH` (default rtobd's; the directory is made as the daemon makes it,
+//! for members of `--group NAME` as the daemon's `command-group`, else private). `--wait-readers N` waits (up to 60 s) until N
 //! estimate readers are registered before the first sample, so a test that starts its
 //! readers first can expect every sample, however slowly the readers start.
 //! Axis k carries `position_rad = cycle + k/8`, `rtob_nm = 0.1*(k+1)*sin(2*pi*0.5*t)`;
@@ -40,6 +41,7 @@ fn main() -> anyhow::Result<()> {
     let mut samples: Option<u64> = None;
     let mut wait_readers = 0usize;
     let mut socket = std::path::PathBuf::from(rtobd::config::DEFAULT_COMMAND_SOCKET);
+    let mut group: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || {
@@ -55,9 +57,10 @@ fn main() -> anyhow::Result<()> {
             "--samples" => samples = Some(v()?.parse()?),
             "--wait-readers" => wait_readers = v()?.parse()?,
             "--socket" => socket = v()?.into(),
+            "--group" => group = Some(v()?),
             _ => anyhow::bail!(
                 "usage: publish_dummy [--duration S | --samples N] [--rate HZ] [--axes N] \
-                 [--arms N] [--service NAME] [--wait-readers N] [--socket PATH]"
+                 [--arms N] [--service NAME] [--wait-readers N] [--socket PATH] [--group NAME]"
             ),
         }
     }
@@ -66,7 +69,14 @@ fn main() -> anyhow::Result<()> {
         None => [ESTIMATE_SERVICE.to_string(), STATUS_SERVICE.to_string()],
     };
     let dir = IpcDir::beside_socket(&socket);
-    rtobd::daemon::instance::prepare_ipc_dir(dir.path(), None)?;
+    let group_id = match &group {
+        Some(g) => Some(
+            rtobd::daemon::server::group_id(g)
+                .ok_or_else(|| anyhow::anyhow!("--group {g}: no such group"))?,
+        ),
+        None => None,
+    };
+    rtobd::daemon::instance::prepare_ipc_dir(dir.path(), group_id)?;
     let mut estimates = EstimatePublisher::new(&dir, &names[0])?;
     let mut status = StatusPublisher::new(&dir, &names[1])?;
 

@@ -83,7 +83,7 @@ gen("master-3dof.toml",
 [daemon]
 loop-rate-hz = 500
 mode-at-start = "hold"
-command-socket = "/tmp/rtobd-{NAME}/control.sock"
+command-socket = "/dev/shm/rtobd-{NAME}/control.sock"
 
 [bus]
 # The built-in simulation: the URDF's coupled arm behind simulated CiA 402 drives. For the
@@ -98,7 +98,7 @@ gen("slave-7dof.toml",
 [daemon]
 loop-rate-hz = 250
 mode-at-start = "hold"
-command-socket = "/tmp/rtobd-{NAME}/control.sock"
+command-socket = "/dev/shm/rtobd-{NAME}/control.sock"
 
 [bus]
 # The built-in simulation: the URDF's coupled arm behind simulated CiA 402 drives. For the

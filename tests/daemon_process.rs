@@ -20,7 +20,7 @@ fn config(socket: &str, tag: &str) -> String {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml")).unwrap();
     let p = services(tag);
     base.replace(
-        "command-socket = \"/tmp/rtobd-sim/control.sock\"",
+        "command-socket = \"/dev/shm/rtobd-sim/control.sock\"",
         &format!("command-socket = \"{socket}\""),
     ) + &format!("\n[ipc]\nestimate-service = \"{p}/estimate\"\nstatus-service = \"{p}/status\"\n")
 }
@@ -1074,8 +1074,19 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
             });
         c
     };
+    // Copies of the binaries the other users can reach wherever this checkout is.
+    let bin = |name: &str, built: &str| {
+        let to = dir.join(name);
+        std::fs::copy(built, &to).unwrap();
+        std::fs::set_permissions(&to, PermissionsExt::from_mode(0o755)).unwrap();
+        to
+    };
+    let (rtobd, rtob_log) = (
+        bin("rtobd", env!("CARGO_BIN_EXE_rtobd")),
+        bin("rtob-log", env!("CARGO_BIN_EXE_rtob-log")),
+    );
     let mut cmd = as_user(61001, &gid.to_string());
-    cmd.arg(env!("CARGO_BIN_EXE_rtobd"))
+    cmd.arg(&rtobd)
         .arg("--config")
         .arg(&cfg)
         .env("RTOBD_LOG", "info");
@@ -1083,7 +1094,7 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
     daemon.wait_for("mode idle -> bilateral", Duration::from_secs(20));
     let p = services("xu");
     let read = |mut c: Command| {
-        c.arg(env!("CARGO_BIN_EXE_rtob-log"))
+        c.arg(&rtob_log)
             .arg("--socket")
             .arg(&socket)
             .args(["--service", &format!("{p}/estimate")])

@@ -635,7 +635,7 @@ mod daemon_over_vcan {
                 ),
             )
             .replace(
-                "command-socket = \"/tmp/rtobd-sim/control.sock\"",
+                "command-socket = \"/dev/shm/rtobd-sim/control.sock\"",
                 &format!("command-socket = \"{socket}\""),
             )
             .replace("mode-at-start = \"bilateral\"", "mode-at-start = \"hold\"")
@@ -964,7 +964,7 @@ mod daemon_over_vcan {
                 "kind = \"socketcan\"\nsdo-timeout-ms = 2000\ndrive-clock = \"sync-locked\"\n",
             )
             .replace(
-                "command-socket = \"/tmp/rtobd-console/control.sock\"",
+                "command-socket = \"/dev/shm/rtobd-console/control.sock\"",
                 &format!(
                     "command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\ncpu-affinity = [0]"
                 ),

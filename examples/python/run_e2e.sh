@@ -26,17 +26,39 @@ out=$(mktemp -d)
 socket_dir=/dev/shm/rtobd-e2e-$$
 socket=$socket_dir/control.sock
 samples=3000
+# As root, across users as a deployed daemon is read: the publisher runs as uid 61001
+# with group `users` (the daemon's command group), both readers as uid 61002, a member of
+# `users`. Otherwise everything runs as this user.
+publisher_as=() reader_as=() group=()
+if [ "$(id -u)" = 0 ]; then
+    users_gid=$(getent group users | cut -d: -f3)
+    publisher_as=(setpriv --reuid=61001 --regid=61001 "--groups=$users_gid")
+    reader_as=(setpriv --reuid=61002 --regid=61002 "--groups=$users_gid")
+    group=(--group users)
+    # Copies the other users can reach wherever this checkout is (e.g. under /root).
+    chmod 0777 "$out"
+    mkdir "$out/bin"
+    cp "$bin/rtob-log" "$bin/examples/publish_dummy" "$bin/librtobd_reader.so" \
+        examples/python/read_estimates.py "$out/bin/"
+    chmod -R a+rX "$out/bin"
+    bin=$out/bin
+    mkdir -p "$bin/examples" && ln -s ../publish_dummy "$bin/examples/publish_dummy"
+    echo "across users: publisher uid 61001 (group users), readers uid 61002 (member of users)"
+fi
+reader_script=examples/python/read_estimates.py
+[ -f "$bin/read_estimates.py" ] && reader_script=$bin/read_estimates.py
 # The readers stop after exactly $samples samples (60 s is only a timeout) and the
 # publisher waits until both are registered, so no step depends on how fast this host
-# starts a process.
-"$VENV/bin/python" examples/python/read_estimates.py --socket "$socket" --service "$svc" \
+# starts a process; they wait for the publisher's directory if they start first.
+# The reader needs only the standard library (ctypes): the system's python3.
+"${reader_as[@]}" /usr/bin/python3 "$reader_script" --socket "$socket" --service "$svc" \
     --library "$bin/librtobd_reader.so" --samples $samples --duration 60 >"$out/py.txt" 2>"$out/py.err" &
 py=$!
-"$bin/rtob-log" --socket "$socket" --service "$svc" --status-service "$svc/status" --samples $samples \
+"${reader_as[@]}" "$bin/rtob-log" --socket "$socket" --service "$svc" --status-service "$svc/status" --samples $samples \
     --duration 60 --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
 log=$!
-"$bin/examples/publish_dummy" --socket "$socket" --service "$svc" --samples $samples --wait-readers 2 \
-    --axes 2 --arms 1
+"${publisher_as[@]}" "$bin/examples/publish_dummy" --socket "$socket" --service "$svc" --samples $samples \
+    --wait-readers 2 --axes 2 --arms 1 "${group[@]}"
 wait "$py" "$log"
 
 cat "$out/py.txt" "$out/py.err" "$out/log.txt"

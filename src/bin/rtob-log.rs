@@ -59,7 +59,7 @@ struct Options {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=MAX_AXES as i64))]
     axes: Option<u16>,
     /// The daemon's control socket (`[daemon] command-socket`; config/sim.toml uses
-    /// /tmp/rtobd-sim/control.sock): its directory holds the shared memory.
+    /// /dev/shm/rtobd-sim/control.sock): its directory holds the shared memory.
     #[arg(
         long,
         value_name = "PATH",

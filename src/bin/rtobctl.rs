@@ -14,7 +14,7 @@ use std::time::Duration;
 #[command(name = "rtobctl", version)]
 struct Cli {
     /// The daemon's `[daemon] command-socket` (config/sim.toml uses
-    /// /tmp/rtobd-sim/control.sock); `top` reads the shared memory in its directory.
+    /// /dev/shm/rtobd-sim/control.sock); `top` reads the shared memory in its directory.
     #[arg(
         long,
         value_name = "PATH",

@@ -53,7 +53,9 @@ pub fn run(opts: RunOptions) -> anyhow::Result<()> {
     let parts = cycle_parts(&cfg)?;
     // One daemon per configuration and per CAN interface, decided before anything is
     // touched; held until the run ends (the kernel releases it however we exit).
-    host_checks(&cfg)?;
+    for w in host_checks(&cfg)? {
+        warn!("host: {w}");
+    }
     let _instance = take_instance_lock(&cfg)?;
     let bus_cfg = cfg.clone();
     with_configured_bus(&bus_cfg, cfg.bus.sim_mode, DaemonJob { cfg, parts, opts })
@@ -77,13 +79,25 @@ pub fn take_instance_lock(cfg: &Config) -> anyhow::Result<super::instance::Insta
 
 /// What the daemon checks on this host before it touches anything, short of taking its
 /// locks: the command group exists, and the control socket's directory is trusted (or
-/// can be created). `check-config` runs the same.
-pub fn host_checks(cfg: &Config) -> anyhow::Result<()> {
+/// can be created). `check-config` runs the same. Returns the warnings: the shared
+/// memory beside the socket not on a RAM file system.
+pub fn host_checks(cfg: &Config) -> anyhow::Result<Vec<String>> {
     command_group_id(cfg)?;
     let socket = &cfg.daemon.command_socket;
     super::instance::check_private_dir(socket.parent().unwrap_or(std::path::Path::new("/")))
         .map_err(|e| anyhow::anyhow!("[daemon] command-socket: {e}"))?;
-    Ok(())
+    let ipc = crate::ipc::IpcDir::beside_socket(socket);
+    let mut warnings = Vec::new();
+    if crate::ipc::domain::ram_backed(ipc.path()) == Some(false) {
+        warnings.push(format!(
+            "[daemon] command-socket: the shared memory beside it ({}) is not on a RAM file \
+             system: the kernel writes its pages back to disk, and the real-time thread's \
+             next write to such a page faults; put the socket under /run, /dev/shm or \
+             $XDG_RUNTIME_DIR",
+            ipc.path().display()
+        ));
+    }
+    Ok(warnings)
 }
 
 /// `[daemon] command-group`'s id; an error if the group does not exist.

@@ -163,6 +163,7 @@ impl IpcDir {
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                     return Err(IpcError::NoDaemon {
                         dir: self.0.display().to_string(),
+                        socket_dir: self.0.parent().unwrap_or(&self.0).display().to_string(),
                     })
                 }
                 Err(e) => return Err(fail(format!("{}: {e}", a.display()))),
@@ -200,4 +201,78 @@ pub fn ram_backed(dir: &Path) -> Option<bool> {
     }
     let kind = st.f_type as i64;
     Some(kind == TMPFS_MAGIC || kind == RAMFS_MAGIC)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ipc::{EstimatePublisher, EstimateSample, EstimateSubscriber};
+
+    #[test]
+    fn the_directory_sits_beside_the_socket_and_must_be_absolute_and_short() {
+        let d = IpcDir::beside_socket(Path::new("/run/rtobd/control.sock"));
+        assert_eq!(d.path(), Path::new("/run/rtobd/iceoryx2"));
+        assert_eq!(d.invalid_reason(), None);
+        let rel = IpcDir::at("run/iceoryx2").invalid_reason().unwrap();
+        assert!(rel.contains("not an absolute path"), "{rel}");
+        let longest = format!("/run/{}/iceoryx2", "d".repeat(42));
+        assert_eq!(longest.len(), MAX_IPC_DIR_BYTES);
+        assert_eq!(IpcDir::at(&longest).invalid_reason(), None);
+        let long = IpcDir::at(format!("/run/{}/iceoryx2", "d".repeat(43)));
+        assert!(long.invalid_reason().unwrap().contains("57 bytes"));
+        // The event socket of the longest directory fits sun_path (107 bytes + NUL).
+        let socket = format!("{longest}/iox2_{}.event", u128::MAX);
+        assert_eq!(socket.len(), 107);
+    }
+
+    #[test]
+    fn a_missing_directory_is_no_daemon_and_the_reader_may_retry() {
+        let d = IpcDir::beside_socket(Path::new("/nonexistent-rtobd/control.sock"));
+        match EstimateSubscriber::new(&d, "x/estimate") {
+            Err(IpcError::NoDaemon { dir, socket_dir }) => {
+                assert_eq!(dir, "/nonexistent-rtobd/iceoryx2");
+                assert_eq!(socket_dir, "/nonexistent-rtobd");
+            }
+            Err(e) => panic!("{e}"),
+            Ok(_) => panic!("opened a directory that does not exist"),
+        }
+    }
+
+    /// Everything iceoryx2 makes lives under the directory: nothing new in /dev/shm, and
+    /// the files are open to all (dev_permissions) inside the private directory.
+    #[test]
+    fn every_resource_is_a_file_in_the_directory_and_none_in_dev_shm() {
+        let iox_in_shm = || -> std::collections::BTreeSet<String> {
+            std::fs::read_dir("/dev/shm")
+                .map(|r| {
+                    r.filter_map(|e| e.ok())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .filter(|n| n.starts_with("iox2_"))
+                        .collect()
+                })
+                .unwrap_or_default()
+        };
+        let before = iox_in_shm();
+        let dir = crate::testing::TestIpcDir::new();
+        let mut p = EstimatePublisher::new(&dir, "domain/estimate").unwrap();
+        let mut s = EstimateSubscriber::new(&dir, "domain/estimate").unwrap();
+        assert_eq!(p.publish(&EstimateSample::default()), Ok(1));
+        assert!(s.receive().is_some());
+        assert_eq!(iox_in_shm(), before, "iceoryx2 files appeared in /dev/shm");
+        let files: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+            .collect();
+        assert!(
+            files.len() >= 4,
+            "data segments, connections, configs: {files:?}"
+        );
+        for f in &files {
+            let mode = f.metadata().unwrap().mode() & 0o777;
+            assert_eq!(mode, 0o666, "{:?}", f.path());
+        }
+        let fence = std::fs::metadata(dir.path().parent().unwrap()).unwrap();
+        assert_eq!(fence.mode() & 0o777, 0o700, "the fence around them");
+    }
 }

@@ -105,10 +105,10 @@ pub enum IpcError {
     /// The daemon's shared-memory directory does not exist: no daemon serves that
     /// socket (yet); a reader may try again.
     #[error(
-        "shared-memory directory {dir} does not exist: is rtobd running, and is {dir}'s \
-         parent its control socket's directory (--socket / RTOBD_SOCKET)?"
+        "shared-memory directory {dir} does not exist: is rtobd running, with its control \
+         socket in {socket_dir} (--socket / RTOBD_SOCKET)?"
     )]
-    NoDaemon { dir: String },
+    NoDaemon { dir: String, socket_dir: String },
     /// The daemon's shared-memory directory is unreachable (not in the daemon's group)
     /// or unusable.
     #[error("shared-memory directory {dir}: {reason}")]

@@ -125,9 +125,14 @@ fn main() -> anyhow::Result<()> {
         Some(Cmd::CheckConfig { file }) => match rtobd::config::Config::load(&file) {
             Ok(cfg) => {
                 // The daemon's own checks of this host, so that what passes here starts.
-                if let Err(e) = rtobd::daemon::run::host_checks(&cfg) {
-                    eprintln!("{}: {e:#}", file.display());
-                    std::process::exit(1);
+                match rtobd::daemon::run::host_checks(&cfg) {
+                    Ok(warnings) => warnings
+                        .iter()
+                        .for_each(|w| eprintln!("{}: warning: {w}", file.display())),
+                    Err(e) => {
+                        eprintln!("{}: {e:#}", file.display());
+                        std::process::exit(1);
+                    }
                 }
                 print!("{}", rtobd::config::report(&cfg));
                 Ok(())
