@@ -12,7 +12,7 @@ duration=${1:-3600}
 rtobd=${2:-target/release/rtobd}
 rtobctl=${3:-target/release/rtobctl}
 rtoblog=${4:-target/release/rtob-log}
-dir=$(mktemp -d)
+dir=$(mktemp -d /dev/shm/rtobd-soak.XXXXXX)  # a RAM file system, as the shared memory should be
 tag=soak-$$
 sed -e "s|/dev/shm/rtobd-sim/control.sock|$dir/control.sock|" config/sim.toml >"$dir/sim.toml"
 printf '\n[ipc]\nestimate-service = "%s/estimate"\nstatus-service = "%s/status"\n' "$tag" "$tag" >>"$dir/sim.toml"
@@ -20,7 +20,7 @@ RTOBD_DEBUG_COMMANDS=1 "$rtobd" --config "$dir/sim.toml" 2>"$dir/daemon.log" &
 daemon=$!
 ctl() { "$rtobctl" --socket "$dir/control.sock" "$@"; }
 for _ in $(seq 50); do ctl status >/dev/null 2>&1 && break; sleep 0.2; done
-"$rtoblog" --service "$tag/estimate" --status-service "$tag/status" --duration "$duration" \
+"$rtoblog" --socket "$dir/control.sock" --service "$tag/estimate" --status-service "$tag/status" --duration "$duration" \
     2>"$dir/reader.log" &
 reader=$!
 trap 'kill -TERM $daemon $reader 2>/dev/null || true; rm -rf "$dir"' EXIT

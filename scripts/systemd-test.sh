@@ -7,8 +7,8 @@
 #   user       the daemon runs as the rtobd user
 #   realtime   its real-time thread is SCHED_FIFO 80 (require-realtime = true)
 #   control    root's `rtobctl status` answers through /run/rtobd/control.sock
-#   telemetry  a reader running as rtobd gets every 1 kHz sample (root's reader: printed
-#              as KNOWN, the cross-user part of the telemetry issue is open)
+#   telemetry  readers running as rtobd, as a surgeon in group rtobd and as root each get
+#              every 1 kHz sample; a visitor outside the group is refused with the fix
 #   watchdog   a SIGSTOPped daemon stops its keep-alives: systemd kills and restarts it
 #   sigkill    a SIGKILLed daemon is restarted
 #   stop       `systemctl stop` runs the safe stop (drives disabled) and ends "success"
@@ -145,27 +145,32 @@ status=$(ct rtobctl --socket /run/rtobd/control.sock status 2>&1 || true)
 grep -q "mode: bilateral" <<<"$status" && pass control "rtobctl status: $(grep -m1 'mode:' <<<"$status")" \
     || fail control "rtobctl status: $status"
 
-# Telemetry as the service publishes it: a reader running as the service's user, and one
-# running as root (another user; iceoryx2 0.10 keeps its files 0600 to the creator, the
-# telemetry issue's open cross-user item: measured and printed, not yet asserted).
+# Telemetry as the service publishes it, read by four real users: the service's own, a
+# surgeon in group rtobd, root, and a visitor outside the group (refused, with the fix).
+ct useradd -M -G rtobd surgeon
+ct useradd -M visitor
 readers() {
     local who=$1 rows
     ct rm -f "/tmp/rtob-log-$who.csv"
-    if [ "$who" = root ]; then
-        ct timeout 30 rtob-log --samples 3000 --duration 20 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
-    else
-        ct runuser -u "$who" -- timeout 30 rtob-log --samples 3000 --duration 20 --csv "/tmp/rtob-log-$who.csv" >/dev/null 2>&1 || true
-    fi
+    ct runuser -u "$who" -- timeout 30 rtob-log --samples 3000 --duration 20 --csv "/tmp/rtob-log-$who.csv" \
+        >/dev/null 2>"$work/rtob-log-$who.err" || true
     # Rows, and the cycles they span (equal when no sample was lost in between).
     rows=$(ct sh -c "test -f /tmp/rtob-log-$who.csv && awk -F, 'NR == 2 {f = \$3} END {print NR - 1 \" \" (NR > 1 ? \$3 - f + 1 : 0)}' /tmp/rtob-log-$who.csv || echo '0 0'")
     echo "$rows"
 }
 # rtob-log stops after 3000 samples (20 s is only a timeout), so the count does not depend
 # on how long the reader took to start.
-rows=$(readers rtobd)
-[ "$rows" = "3000 3000" ] && pass telemetry "reader as rtobd: 3000 of 3000 samples, consecutive cycles" \
-    || fail telemetry "reader as rtobd: rows and cycle span '$rows', expected '3000 3000' within 20 s"
-printf '  KNOWN %-12s %s\n' telemetry "reader as root (another user): rows and cycle span $(readers root) of 3000 samples within 20 s (cross-user readers: telemetry issue, open)"
+for who in rtobd surgeon root; do
+    rows=$(readers "$who")
+    [ "$rows" = "3000 3000" ] && pass telemetry "reader as $who: 3000 of 3000 samples, consecutive cycles" \
+        || fail telemetry "reader as $who: rows and cycle span '$rows', expected '3000 3000' within 20 s: $(tail -2 "$work/rtob-log-$who.err" | tr '\n' ';')"
+done
+rows=$(readers visitor)
+if [ "$rows" = "0 0" ] && grep -q "cannot enter /run/rtobd .*usermod -aG rtobd" "$work/rtob-log-visitor.err"; then
+    pass telemetry "reader as visitor (not in group rtobd): refused, $(grep -o 'cannot enter [^(]*' "$work/rtob-log-visitor.err" | head -1)"
+else
+    fail telemetry "reader as visitor: rows '$rows', message: $(tail -2 "$work/rtob-log-visitor.err" | tr '\n' ';')"
+fi
 
 ct kill -STOP "$pid"
 took=$(wait_for_restart "$pid" 20)
