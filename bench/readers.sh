@@ -12,7 +12,7 @@ seconds=${1:-60}
 command -v stress-ng >/dev/null || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq stress-ng >/dev/null
 cargo build --release --quiet --lib --bin rtobd --bin rtob-log --example publish_dummy -p rtobd -p rtobd-reader
 bin=target/release
-work=$(mktemp -d /dev/shm/rtobd-readers.XXXXXX)
+work=$(mktemp -d /dev/shm/rtobd-rd.XXXX)  # short: the shared memory path is at most 56 bytes
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$work"' EXIT
 
 # Starts the eight readers of `socket` for `samples` samples each; their logs in $work/$tag.
@@ -41,22 +41,23 @@ load() { taskset -c 1 stress-ng --cpu 1 --timeout $((seconds * 3))s >/dev/null 2
 for loaded in idle loaded; do
     stress=
     [ "$loaded" = loaded ] && stress=$(load)
-    # 1 kHz: the daemon on its built-in simulation, its socket in $work.
-    tag="1kHz-daemon-$loaded"
-    sed -e "s|/dev/shm/rtobd-sim/control.sock|$work/$tag-run/control.sock|" config/sim.toml >"$work/$tag.toml"
+    # 1 kHz: the daemon on its built-in simulation, its socket in $work/d-$loaded.
+    tag="1kHz-daemon-$loaded" socket=$work/d-$loaded/control.sock
+    sed -e "s|/dev/shm/rtobd-sim/control.sock|$socket|" config/sim.toml >"$work/$tag.toml"
     "$bin/rtobd" --config "$work/$tag.toml" 2>"$work/$tag-daemon.txt" &
     daemon=$!
-    for _ in $(seq 100); do [ -d "$work/$tag-run/iceoryx2" ] && break; sleep 0.1; done
+    for _ in $(seq 100); do [ -d "${socket%/*}/iceoryx2" ] && break; sleep 0.1; done
+    [ -d "${socket%/*}/iceoryx2" ] || { cat "$work/$tag-daemon.txt"; exit 1; }
     samples=$((seconds * 1000))
-    start_readers "$tag" "$work/$tag-run/control.sock" "$samples"
+    start_readers "$tag" "$socket" "$samples"
     wait $(jobs -p | grep -v "^$daemon$" | grep -v "^${stress:-x}$") 2>/dev/null || true
     kill -TERM "$daemon"; wait "$daemon" || true
     report "$tag" "$samples"
     # 4 kHz: publish_dummy, which waits for all eight readers before its first sample.
-    tag="4kHz-dummy-$loaded"
+    tag="4kHz-dummy-$loaded" socket=$work/p-$loaded/control.sock
     samples=$((seconds * 4000))
-    start_readers "$tag" "$work/$tag-run/control.sock" "$samples"
-    "$bin/examples/publish_dummy" --socket "$work/$tag-run/control.sock" --rate 4000 \
+    start_readers "$tag" "$socket" "$samples"
+    "$bin/examples/publish_dummy" --socket "$socket" --rate 4000 \
         --samples "$samples" --wait-readers 8 --axes 2 2>"$work/$tag-publisher.txt"
     wait $(jobs -p | grep -v "^${stress:-x}$") 2>/dev/null || true
     report "$tag" "$samples"
