@@ -28,6 +28,7 @@
 
 pub mod bus;
 pub mod calib;
+pub mod cli;
 pub mod config;
 pub mod daemon;
 pub mod experiment;

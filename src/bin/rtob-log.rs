@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use rtobd::ipc::foxglove::FoxgloveBridge;
 use rtobd::ipc::record::{plot_csv, CsvRecorder, CycleTracker, McapRecorder};
 use rtobd::ipc::{
-    fault, EstimateSample, EstimateSubscriber, IpcDir, IpcError, Mode, StatusSample,
-    StatusSubscriber, ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE,
+    fault, EstimateSample, EstimateSubscriber, IpcError, Mode, StatusSample, StatusSubscriber,
+    ESTIMATE_SERVICE, MAX_ARMS, MAX_AXES, STATUS_SERVICE,
 };
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -58,15 +58,8 @@ struct Options {
     /// Number of axes in the CSV [default: the axis count of the first sample].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=MAX_AXES as i64))]
     axes: Option<u16>,
-    /// The daemon's control socket (`[daemon] command-socket`; config/sim.toml uses
-    /// /dev/shm/rtobd-sim/control.sock): its directory holds the shared memory.
-    #[arg(
-        long,
-        value_name = "PATH",
-        env = "RTOBD_SOCKET",
-        default_value = rtobd::config::DEFAULT_COMMAND_SOCKET
-    )]
-    socket: PathBuf,
+    #[command(flatten)]
+    daemon: rtobd::cli::DaemonSocket,
     /// Estimate publish-subscribe service [default: rtobd/estimate]; its event service is
     /// NAME/event.
     #[arg(long, value_name = "NAME")]
@@ -249,7 +242,7 @@ fn record(o: &Options) -> Result<()> {
     let st_name = o.status_service.as_deref().unwrap_or(STATUS_SERVICE);
     install_signal_handlers()?;
 
-    let ipc_dir = IpcDir::beside_socket(&o.socket);
+    let ipc_dir = o.daemon.ipc_dir();
     // A logger may start before the daemon: wait for its directory (saying so once),
     // within --duration; refusals (another user's daemon) fail at once.
     let give_up = o.duration.map(|d| Instant::now() + d);

@@ -4,7 +4,6 @@
 use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
-use std::path::PathBuf;
 use std::time::Duration;
 
 /// Command the running rtobd over its control socket.
@@ -13,15 +12,8 @@ use std::time::Duration;
 #[derive(Debug, Parser)]
 #[command(name = "rtobctl", version)]
 struct Cli {
-    /// The daemon's `[daemon] command-socket` (config/sim.toml uses
-    /// /dev/shm/rtobd-sim/control.sock); `top` reads the shared memory in its directory.
-    #[arg(
-        long,
-        value_name = "PATH",
-        env = "RTOBD_SOCKET",
-        default_value = rtobd::config::DEFAULT_COMMAND_SOCKET
-    )]
-    socket: PathBuf,
+    #[command(flatten)]
+    daemon: rtobd::cli::DaemonSocket,
     #[command(subcommand)]
     request: Request,
 }
@@ -139,7 +131,7 @@ fn main() {
         // Axis names from the daemon once it answers with them (tried for 30 s, off the
         // view's thread); the view works without them.
         let (names_tx, names_rx) = crossbeam_channel::bounded(1);
-        let socket = cli.socket.clone();
+        let socket = cli.daemon.socket.clone();
         std::thread::spawn(move || {
             for _ in 0..30 {
                 let names =
@@ -152,16 +144,16 @@ fn main() {
             }
         });
         let refresh = Duration::from_millis((*refresh_ms).max(20));
-        let ipc_dir = rtobd::ipc::IpcDir::beside_socket(&cli.socket);
+        let ipc_dir = cli.daemon.ipc_dir();
         if let Err(e) = rtobd::monitor::run(&ipc_dir, service, status_service, names_rx, refresh) {
             eprintln!("rtobctl top: {e:#}");
             std::process::exit(1);
         }
         return;
     }
-    let socket = cli.socket.display().to_string();
+    let socket = cli.daemon.socket.display().to_string();
     let request = request_line(&cli.request);
-    let reply = match exchange(&cli.socket, &request) {
+    let reply = match exchange(&cli.daemon.socket, &request) {
         Ok(r) => r,
         Err(why) => {
             eprintln!("rtobctl: {why} (rtobd at {socket}; is it running? right --socket?)");
