@@ -1033,24 +1033,25 @@ fn rtobctl_refuses_a_socket_served_by_another_user() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Telemetry across users, with real (numeric) users: the daemon runs as uid 61001 with
-/// the command group `users`; a reader in that group (uid 61002) and root get every
-/// sample; a reader outside it (uid 61003) is refused at once, with a message naming the
-/// directory, its group and the fix. `setpriv` (util-linux) switches the users.
+/// Telemetry across users, with real (numeric) users: the daemon runs as root with the
+/// command group `users` (readers trust only a daemon of root, theirs or the `rtobd`
+/// user's; the packaged service as `rtobd` is scripts/systemd-test.sh's); a reader in
+/// that group (uid 61002) gets every sample, one outside it (uid 61003) is refused at
+/// once, with a message naming the directory, its group and the fix. `setpriv`
+/// (util-linux) switches the users.
 #[test]
-#[ignore = "needs root to run the daemon and its readers as other users; scripts/test.sh runs it as root"]
+#[ignore = "needs root to run readers as other users; scripts/test.sh runs it as root"]
 fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
     assert_eq!(unsafe { libc::geteuid() }, 0, "run as root");
     let group = "users";
     let gid = rtobd::daemon::server::group_id(group).expect("Debian's group `users`");
-    let dir = std::env::temp_dir().join(format!("rtobd-xu-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let run_dir = dir.join("run");
+    // Short (the shared memory path is at most 56 bytes), on a RAM file system, removed
+    // whatever the outcome.
+    let dir = rtobd::testing::TestIpcDir::new();
+    let run_dir = dir.path().parent().unwrap().join("run");
     let socket = run_dir.join("control.sock");
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::set_permissions(&dir, PermissionsExt::from_mode(0o755)).unwrap();
-    let cfg = dir.join("sim.toml");
+    let cfg = dir.path().parent().unwrap().join("sim.toml");
     std::fs::write(
         &cfg,
         config(&socket.display().to_string(), "xu").replace(
@@ -1059,10 +1060,19 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
         ),
     )
     .unwrap();
-    std::fs::set_permissions(&cfg, PermissionsExt::from_mode(0o644)).unwrap();
-    // The daemon's run directory is its own (0750, group `users`): let it create it in a
-    // directory it may write to.
-    std::os::unix::fs::chown(&dir, Some(61001), Some(61001)).unwrap();
+    // The readers' binaries, copied where the other users can run them wherever this
+    // checkout is (a root-owned 0755 directory: nobody can swap what root runs).
+    let bin_dir = dir.path().parent().unwrap().join("bin");
+    std::fs::create_dir(&bin_dir).unwrap();
+    std::fs::set_permissions(
+        dir.path().parent().unwrap(),
+        PermissionsExt::from_mode(0o755),
+    )
+    .unwrap();
+    std::fs::set_permissions(&bin_dir, PermissionsExt::from_mode(0o755)).unwrap();
+    let rtob_log = bin_dir.join("rtob-log");
+    std::fs::copy(env!("CARGO_BIN_EXE_rtob-log"), &rtob_log).unwrap();
+    std::fs::set_permissions(&rtob_log, PermissionsExt::from_mode(0o755)).unwrap();
     let as_user = |uid: u32, groups: &str| {
         let mut c = Command::new("setpriv");
         c.arg(format!("--reuid={uid}"))
@@ -1074,22 +1084,8 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
             });
         c
     };
-    // Copies of the binaries the other users can reach wherever this checkout is.
-    let bin = |name: &str, built: &str| {
-        let to = dir.join(name);
-        std::fs::copy(built, &to).unwrap();
-        std::fs::set_permissions(&to, PermissionsExt::from_mode(0o755)).unwrap();
-        to
-    };
-    let (rtobd, rtob_log) = (
-        bin("rtobd", env!("CARGO_BIN_EXE_rtobd")),
-        bin("rtob-log", env!("CARGO_BIN_EXE_rtob-log")),
-    );
-    let mut cmd = as_user(61001, &gid.to_string());
-    cmd.arg(&rtobd)
-        .arg("--config")
-        .arg(&cfg)
-        .env("RTOBD_LOG", "info");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rtobd"));
+    cmd.arg("--config").arg(&cfg).env("RTOBD_LOG", "info");
     let mut daemon = ChildProcess::spawn(cmd, socket.display().to_string());
     daemon.wait_for("mode idle -> bilateral", Duration::from_secs(20));
     let p = services("xu");
@@ -1103,18 +1099,13 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
             .output()
             .unwrap()
     };
-    for (who, c) in [
-        ("a member of the group", as_user(61002, &gid.to_string())),
-        ("root", Command::new("env")),
-    ] {
-        let out = read(c);
-        let log = String::from_utf8_lossy(&out.stderr);
-        assert!(out.status.success(), "{who}: {log}");
-        assert!(
-            log.contains("rtob-log: 2000 estimate samples") && log.contains("drops 0,"),
-            "{who}: every sample, none lost:\n{log}"
-        );
-    }
+    let out = read(as_user(61002, &gid.to_string()));
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    assert!(
+        log.contains("rtob-log: 2000 estimate samples") && log.contains("drops 0,"),
+        "a member of the group gets every sample, none lost:\n{log}"
+    );
     let out = read(as_user(61003, ""));
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "an outsider must be refused:\n{log}");
@@ -1127,10 +1118,35 @@ fn readers_in_the_daemons_group_get_every_sample_and_others_are_refused() {
     let meta = std::fs::metadata(run_dir.join("iceoryx2")).unwrap();
     assert_eq!(
         (meta.uid(), meta.gid(), meta.mode() & 0o7777),
-        (61001, gid, 0o770),
-        "the shared-memory directory: the daemon's, group-writable inside the 0750 fence"
+        (0, gid, 0o770),
+        "the shared-memory directory: the daemon's, the group's to enter"
     );
     daemon.signal(libc::SIGTERM);
     let _ = daemon.child.wait();
-    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A directory someone else made where the daemon's shared memory will be (under
+/// /dev/shm before the daemon started) serves no reader: uid 61001 makes one, open to all,
+/// and a reader refuses it, naming its owner.
+#[test]
+#[ignore = "needs root to make a directory as another user; scripts/test.sh runs it as root"]
+fn a_shared_memory_directory_of_another_user_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    assert_eq!(unsafe { libc::geteuid() }, 0, "run as root");
+    let dir = rtobd::testing::TestIpcDir::new();
+    let squatted = dir.path().parent().unwrap().join("squat");
+    std::fs::create_dir(&squatted).unwrap();
+    let ipc = squatted.join("iceoryx2");
+    std::fs::create_dir(&ipc).unwrap();
+    std::fs::set_permissions(&ipc, PermissionsExt::from_mode(0o777)).unwrap();
+    std::os::unix::fs::chown(&ipc, Some(61001), Some(61001)).unwrap();
+    let reader = rtobd::ipc::EstimateSubscriber::new(&rtobd::ipc::IpcDir::at(&ipc), "x/estimate");
+    let Err(e) = reader else {
+        panic!("a reader opened another user's directory")
+    };
+    let text = e.to_string();
+    assert!(
+        text.contains("belongs to uid 61001 with mode 777") && text.contains("not a daemon's"),
+        "{text}"
+    );
 }

@@ -124,14 +124,14 @@ def open_reader(lib, socket: str, service: str, give_up: float):
     said = False
     while True:
         status, error = ctypes.c_int(0), ctypes.create_string_buffer(1024)
-        h = lib.rtobd_reader_open(socket.encode(), service.encode(), ctypes.byref(status),
+        h = lib.rtobd_reader_open(os.fsencode(socket), service.encode(), ctypes.byref(status),
                                   error, len(error))
         if h:
             return h
         if status.value != READER_NO_DAEMON or time.monotonic() >= give_up:
-            sys.exit(f"read_estimates: {error.value.decode()}")
+            sys.exit(f"read_estimates: {error.value.decode(errors='replace')}")
         if not said:
-            print(f"waiting for rtobd: {error.value.decode()}", file=sys.stderr)
+            print(f"waiting for rtobd: {error.value.decode(errors='replace')}", file=sys.stderr)
             said = True
         time.sleep(0.1)
 

@@ -25,39 +25,43 @@ out=$(mktemp -d)
 # memory lives) on a RAM file system; it is removed at the end.
 socket_dir=/dev/shm/rtobd-e2e-$$
 socket=$socket_dir/control.sock
+trap 'rm -rf "$out" "$socket_dir"' EXIT
 samples=3000
-# As root, across users as a deployed daemon is read: the publisher runs as uid 61001
-# with group `users` (the daemon's command group), both readers as uid 61002, a member of
-# `users`. Otherwise everything runs as this user.
-publisher_as=() reader_as=() group=()
+# As root, across users: the publisher runs as root with group `users` (the daemon's
+# command group; readers trust a daemon of root, their own user or `rtobd`), both readers
+# as uid 61002, a member of `users`. Otherwise everything runs as this user.
+reader_as=() group=()
+rec=$out
 if [ "$(id -u)" = 0 ]; then
     users_gid=$(getent group users | cut -d: -f3)
-    publisher_as=(setpriv --reuid=61001 --regid=61001 "--groups=$users_gid")
     reader_as=(setpriv --reuid=61002 --regid=61002 "--groups=$users_gid")
     group=(--group users)
-    # Copies the other users can reach wherever this checkout is (e.g. under /root).
-    chmod 0777 "$out"
-    mkdir "$out/bin"
-    cp "$bin/rtob-log" "$bin/examples/publish_dummy" "$bin/librtobd_reader.so" \
-        examples/python/read_estimates.py "$out/bin/"
+    # The readers' copies, where uid 61002 can run them wherever this checkout is, in
+    # root's 0755 directories (nobody can swap what root runs later); their output in a
+    # directory of their own.
+    chmod 0755 "$out"
+    mkdir "$out/bin" "$out/rec"
+    cp "$bin/rtob-log" "$bin/librtobd_reader.so" examples/python/read_estimates.py "$out/bin/"
     chmod -R a+rX "$out/bin"
-    bin=$out/bin
-    mkdir -p "$bin/examples" && ln -s ../publish_dummy "$bin/examples/publish_dummy"
-    echo "across users: publisher uid 61001 (group users), readers uid 61002 (member of users)"
+    chown 61002 "$out/rec"
+    rec=$out/rec
+    echo "across users: publisher as root (group users), readers uid 61002 (member of users)"
 fi
+reader_bin=$bin
+[ -d "$out/bin" ] && reader_bin=$out/bin
 reader_script=examples/python/read_estimates.py
-[ -f "$bin/read_estimates.py" ] && reader_script=$bin/read_estimates.py
+[ -f "$reader_bin/read_estimates.py" ] && reader_script=$reader_bin/read_estimates.py
 # The readers stop after exactly $samples samples (60 s is only a timeout) and the
 # publisher waits until both are registered, so no step depends on how fast this host
 # starts a process; they wait for the publisher's directory if they start first.
 # The reader needs only the standard library (ctypes): the system's python3.
 "${reader_as[@]}" /usr/bin/python3 "$reader_script" --socket "$socket" --service "$svc" \
-    --library "$bin/librtobd_reader.so" --samples $samples --duration 60 >"$out/py.txt" 2>"$out/py.err" &
+    --library "$reader_bin/librtobd_reader.so" --samples $samples --duration 60 >"$out/py.txt" 2>"$out/py.err" &
 py=$!
-"${reader_as[@]}" "$bin/rtob-log" --socket "$socket" --service "$svc" --status-service "$svc/status" --samples $samples \
-    --duration 60 --csv "$out/rec.csv" --mcap "$out/rec.mcap" 2>"$out/log.txt" &
+"${reader_as[@]}" "$reader_bin/rtob-log" --socket "$socket" --service "$svc" --status-service "$svc/status" --samples $samples \
+    --duration 60 --csv "$rec/rec.csv" --mcap "$rec/rec.mcap" 2>"$out/log.txt" &
 log=$!
-"${publisher_as[@]}" "$bin/examples/publish_dummy" --socket "$socket" --service "$svc" --samples $samples \
+"$bin/examples/publish_dummy" --socket "$socket" --service "$svc" --samples $samples \
     --wait-readers 2 --axes 2 --arms 1 "${group[@]}"
 wait "$py" "$log"
 
@@ -66,8 +70,8 @@ cat "$out/py.txt" "$out/py.err" "$out/log.txt"
 # in bilateral mode, and the arm's tip force (x = 1 N, y = -0.5 N).
 grep -q "^total $samples samples, drops 0, last cycle $((samples - 1))$" "$out/py.err"
 grep -Eq 'drops 0  cycle [0-9]+  mode bilateral  rtob_nm \[[-+0-9.]+ [-+0-9.]+\]  arm0_tip_force_n \[\+1\.000 -0\.500 [-+0-9.]+\]$' "$out/py.txt"
-"$VENV/bin/python" examples/python/check_recording.py "$out/rec.mcap" "$out/rec.csv" --estimates $samples
-"$bin/rtob-log" --plot "$out/rec.csv" --out "$out/png"
+"$VENV/bin/python" examples/python/check_recording.py "$rec/rec.mcap" "$rec/rec.csv" --estimates $samples
+"$bin/rtob-log" --plot "$rec/rec.csv" --out "$out/png"
 test -s "$out/png/axis0.png" && test -s "$out/png/rtob.png" && test -s "$out/png/arm0_tip.png"
 rm -rf "$out" "$socket_dir"
 echo "e2e: 1 passed, 0 failed"

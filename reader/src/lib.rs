@@ -16,6 +16,9 @@
 //!     while (rtobd_reader_receive(r, &sample, sizeof sample) == 1) { ... }
 //! rtobd_reader_close(r);
 //! ```
+//!
+//! A reader is single-threaded (iceoryx2's ports are): use it from the thread that
+//! opened it.
 
 use rtobd::ipc::{EstimateSample, EstimateSubscriber, IpcDir, IpcError, ESTIMATE_LAYOUT_VERSION};
 use std::ffi::{c_char, c_int, CStr};
@@ -37,12 +40,24 @@ fn text(p: *const c_char) -> Option<String> {
     (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
 
-/// Copies `message` into `buf` (`len` bytes, NUL-terminated, truncated to fit).
+/// The socket path as the caller's bytes (paths need not be UTF-8).
+fn path(p: *const c_char) -> Option<std::path::PathBuf> {
+    use std::os::unix::ffi::OsStrExt;
+    // SAFETY: as for `text`.
+    (!p.is_null())
+        .then(|| std::ffi::OsStr::from_bytes(unsafe { CStr::from_ptr(p) }.to_bytes()).into())
+}
+
+/// Copies `message` into `buf` (`len` bytes, NUL-terminated, truncated to fit on a
+/// character boundary, so the caller can always decode it as UTF-8).
 fn write_message(buf: *mut c_char, len: usize, message: &str) {
     if buf.is_null() || len == 0 {
         return;
     }
-    let n = message.len().min(len - 1);
+    let mut n = message.len().min(len - 1);
+    while !message.is_char_boundary(n) {
+        n -= 1;
+    }
     // SAFETY: the caller gives `len` writable bytes at `buf`; we write n + 1 <= len.
     unsafe {
         std::ptr::copy_nonoverlapping(message.as_ptr(), buf.cast::<u8>(), n);
@@ -71,14 +86,22 @@ pub unsafe extern "C" fn rtobd_reader_open(
             unsafe { *status = s };
         }
     };
-    let Some(socket) = text(socket) else {
+    let Some(socket) = path(socket) else {
         set_status(RTOBD_READER_ERROR);
         write_message(error, error_len, "no socket path given");
         return std::ptr::null_mut();
     };
     let service = text(service).unwrap_or_else(|| rtobd::ipc::ESTIMATE_SERVICE.to_string());
-    let dir = IpcDir::beside_socket(socket.as_ref());
-    match EstimateSubscriber::new(&dir, &service) {
+    let dir = IpcDir::beside_socket(&socket);
+    // A panic must not cross into the caller's language (it would abort its process).
+    let opened = std::panic::catch_unwind(|| EstimateSubscriber::new(&dir, &service))
+        .unwrap_or_else(|_| {
+            Err(IpcError::Port {
+                name: service.clone(),
+                reason: "the reader panicked while opening".into(),
+            })
+        });
+    match opened {
         Ok(s) => {
             set_status(RTOBD_READER_OK);
             Box::into_raw(Box::new(RtobdReader(s)))

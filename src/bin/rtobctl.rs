@@ -185,26 +185,11 @@ fn axis_names(reply: &str) -> Vec<String> {
         .collect()
 }
 
-/// The users a real rtobd runs as: root, whoever runs rtobctl, and the packaged
-/// service's `rtobd` user. Looked up before connecting: the user database can be slow
-/// (NSS modules), and the daemon gives a connection a bounded time to send its request.
-fn trusted_daemon_uids() -> [Option<u32>; 3] {
-    // SAFETY: plain getter.
-    let me = unsafe { libc::geteuid() };
-    let service = c"rtobd";
-    // SAFETY: getpwnam returns static storage or null; the uid is read at once.
-    let service_uid = unsafe {
-        let p = libc::getpwnam(service.as_ptr());
-        (!p.is_null()).then(|| (*p).pw_uid)
-    };
-    [Some(0), Some(me), service_uid]
-}
-
 /// One request line, one reply; only to a daemon running as a trusted user (the kernel
 /// names the socket's server: `SO_PEERCRED`), so a socket another user put in its place
 /// never receives an e-stop that then "succeeds".
 fn exchange(socket: &std::path::Path, request: &str) -> Result<String, String> {
-    let trusted = trusted_daemon_uids();
+    let trusted = rtobd::daemon::server::trusted_daemon_uids();
     let line = format!("{request}\n");
     let mut stream = UnixStream::connect(socket).map_err(|e| format!("cannot reach rtobd: {e}"))?;
     match rtobd::daemon::server::peer(&stream) {

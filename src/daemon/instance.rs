@@ -157,45 +157,66 @@ fn open_lock(path: &Path) -> std::io::Result<File> {
 /// check that the existing one is ours and writable by nobody else; its ancestors must be
 /// writable only by their owners (root or us), or sticky.
 ///
-/// An existing directory of ours gets that mode and group too, so a change of
-/// `command-group` (or a directory a reader of the same user made) takes effect.
+/// An existing directory is left as it is (it may be /run itself, when the daemon runs as
+/// root with its socket there); `host_checks` warns when its group or mode keeps
+/// `command-group` out.
 pub fn prepare_private_dir(dir: &Path, group_id: Option<u32>) -> Result<(), InstanceError> {
+    if check_private_dir(dir)? {
+        return Ok(());
+    }
     let untrusted = |why: String| InstanceError::Untrusted {
         path: dir.display().to_string(),
         why,
     };
     let mode = if group_id.is_some() { 0o750 } else { 0o700 };
-    if check_private_dir(dir)? {
-        let m = std::fs::metadata(dir).map_err(|e| untrusted(e.to_string()))?;
-        // SAFETY: plain getter.
-        if m.uid() != unsafe { libc::geteuid() } {
-            return Ok(()); // root's, checked trusted; not ours to change
+    create_dir_whole(dir, mode, group_id).map_err(untrusted)
+}
+
+/// Creates `dir` with exactly `mode` and group `group_id`, all at once: it is made under a
+/// temporary name, given its group and mode, then renamed into place, so a reader waiting
+/// for it never finds it half made (its group or mode not yet set reads as a refusal).
+fn create_dir_whole(dir: &Path, mode: u32, group_id: Option<u32>) -> Result<(), String> {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let _ = std::fs::remove_dir(&tmp);
+    std::fs::DirBuilder::new()
+        .mode(0o700)
+        .create(&tmp)
+        .map_err(|e| format!("cannot create it: {e}"))?;
+    let finish = || -> Result<(), String> {
+        if let Some(g) = group_id {
+            std::os::unix::fs::chown(&tmp, None, Some(g))
+                .map_err(|e| format!("cannot give it to gid {g}: {e}"))?;
         }
-    } else {
-        std::fs::DirBuilder::new()
-            .mode(mode)
-            .create(dir)
-            .map_err(|e| untrusted(format!("cannot create it: {e}")))?;
-    }
-    if let Some(g) = group_id {
-        std::os::unix::fs::chown(dir, None, Some(g))
-            .map_err(|e| untrusted(format!("cannot give it to gid {g}: {e}")))?;
-    }
-    // The umask may have narrowed the mode; set exactly what is meant.
-    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(mode))
-        .map_err(|e| untrusted(e.to_string()))
+        // Exactly what is meant, whatever the umask.
+        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(mode))
+            .map_err(|e| e.to_string())?;
+        // rename(2) onto an existing empty directory would replace it: refuse instead.
+        if std::fs::symlink_metadata(dir).is_ok() {
+            return Err("appeared while it was being created: start again".into());
+        }
+        std::fs::rename(&tmp, dir).map_err(|e| format!("cannot create it: {e}"))
+    };
+    finish().inspect_err(|_| {
+        let _ = std::fs::remove_dir(&tmp);
+    })
 }
 
 /// The shared-memory directory `dir` inside the control socket's directory, which is
 /// made private first ([`prepare_private_dir`], with the same group): `dir` is 0700, or
-/// 0770 with group `group_id`, because readers create their own connection files in it;
-/// the socket's directory around it (0750) is what keeps everyone outside the group out.
+/// 0770 with group `group_id` (readers create their own connection files in it). It is
+/// the fence: iceoryx2's files inside are open to all, and only the daemon's user, the
+/// group and root can enter; a 0750 socket directory around it is a second one.
 pub fn prepare_ipc_dir(dir: &Path, group_id: Option<u32>) -> Result<(), InstanceError> {
     let untrusted = |why: String| InstanceError::Untrusted {
         path: dir.display().to_string(),
         why,
     };
     prepare_private_dir(dir.parent().unwrap_or(Path::new("/")), group_id)?;
+    let mode = if group_id.is_some() { 0o770 } else { 0o700 };
     // SAFETY: plain getter.
     let me = unsafe { libc::geteuid() };
     match std::fs::symlink_metadata(dir) {
@@ -211,17 +232,16 @@ pub fn prepare_ipc_dir(dir: &Path, group_id: Option<u32>) -> Result<(), Instance
             )))
         }
         Ok(_) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::DirBuilder::new()
-            .mode(0o700)
-            .create(dir)
-            .map_err(|e| untrusted(format!("cannot create it: {e}")))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return create_dir_whole(dir, mode, group_id).map_err(untrusted)
+        }
         Err(e) => return Err(untrusted(e.to_string())),
     }
+    // Our own directory from an earlier run: the group and mode of this one.
     if let Some(g) = group_id {
         std::os::unix::fs::chown(dir, None, Some(g))
             .map_err(|e| untrusted(format!("cannot give it to gid {g}: {e}")))?;
     }
-    let mode = if group_id.is_some() { 0o770 } else { 0o700 };
     std::fs::set_permissions(dir, std::fs::Permissions::from_mode(mode))
         .map_err(|e| untrusted(e.to_string()))
 }

@@ -82,12 +82,38 @@ pub fn take_instance_lock(cfg: &Config) -> anyhow::Result<super::instance::Insta
 /// can be created). `check-config` runs the same. Returns the warnings: the shared
 /// memory beside the socket not on a RAM file system.
 pub fn host_checks(cfg: &Config) -> anyhow::Result<Vec<String>> {
-    command_group_id(cfg)?;
+    let group = command_group_id(cfg)?;
     let socket = &cfg.daemon.command_socket;
     super::instance::check_private_dir(socket.parent().unwrap_or(std::path::Path::new("/")))
         .map_err(|e| anyhow::anyhow!("[daemon] command-socket: {e}"))?;
     let ipc = crate::ipc::IpcDir::beside_socket(socket);
     let mut warnings = Vec::new();
+    // SAFETY: plain getter.
+    if group.is_some() && unsafe { libc::geteuid() } == 0 {
+        warnings.push(
+            "[daemon] command-group with the daemon running as root: the group's members \
+             can create files in the shared-memory directory, which iceoryx2 then opens (and \
+             maps writable) as root; run the daemon as its own user (the packaged service \
+             runs as rtobd)"
+                .into(),
+        );
+    }
+    let socket_dir = socket.parent().unwrap_or(std::path::Path::new("/"));
+    if let (Some(g), Ok(m)) = (group, std::fs::metadata(socket_dir)) {
+        use std::os::unix::fs::MetadataExt;
+        let group_enters = m.gid() == g && m.mode() & 0o050 == 0o050;
+        let others_enter = m.mode() & 0o005 == 0o005;
+        if !group_enters && !others_enter {
+            warnings.push(format!(
+                "[daemon] command-socket: its directory {} exists with gid {} and mode {:o}, \
+                 so members of command-group (gid {g}) can neither command nor read the \
+                 telemetry: chgrp and chmod g+rx it, or remove it for the daemon to create",
+                socket_dir.display(),
+                m.gid(),
+                m.mode() & 0o7777
+            ));
+        }
+    }
     if crate::ipc::domain::ram_backed(ipc.path()) == Some(false) {
         warnings.push(format!(
             "[daemon] command-socket: the shared memory beside it ({}) is not on a RAM file \

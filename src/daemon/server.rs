@@ -275,6 +275,23 @@ pub fn group_name(gid: u32) -> Option<String> {
     Some(name.to_string_lossy().into_owned())
 }
 
+/// The users a real rtobd runs as: root, whoever runs this tool, and the packaged
+/// service's `rtobd` user: whom `rtobctl` sends commands to (the socket's server) and
+/// whose shared memory readers trust (its directory's owner). Looked up before
+/// connecting: the user database can be slow (NSS modules), and the daemon gives a
+/// connection a bounded time to send its request.
+pub fn trusted_daemon_uids() -> [Option<u32>; 3] {
+    // SAFETY: plain getter.
+    let me = unsafe { libc::geteuid() };
+    let service = c"rtobd";
+    // SAFETY: getpwnam returns static storage or null; the uid is read at once.
+    let service_uid = unsafe {
+        let p = libc::getpwnam(service.as_ptr());
+        (!p.is_null()).then(|| (*p).pw_uid)
+    };
+    [Some(0), Some(me), service_uid]
+}
+
 /// The connected process's credentials, as the kernel reports them.
 pub fn peer(stream: &UnixStream) -> Option<libc::ucred> {
     let mut cred = libc::ucred {

@@ -12,7 +12,7 @@
 //! segments, connections, event state and sockets, node records) is a file under one
 //! root directory, an [`IpcDir`]. rtobd builds iceoryx2 with `dev_permissions`, so those
 //! files are open to all, and the directory is the fence: the daemon creates it 0700, or
-//! 0750 with its command group (`[daemon] command-group`), so members of that group read
+//! 0770 with its command group (`[daemon] command-group`), so members of that group read
 //! (and could disturb) the telemetry and nobody else can enter. The directory sits beside
 //! the control socket (`<command-socket's directory>/iceoryx2`): one address, the socket,
 //! names a daemon for commands and for telemetry alike.
@@ -146,15 +146,19 @@ impl IpcDir {
     }
 
     /// For readers: fails with a message a user can act on when the directory does not
-    /// exist (no daemon, or another socket) or this user may not enter it (not in the
-    /// daemon's group: the message names the directory that refused, its owner, group and
-    /// mode).
+    /// exist (no daemon, or another socket: [`IpcError::NoDaemon`]), when this user may
+    /// not enter it (not in the daemon's group: the message names the directory that
+    /// refused, its owner, group and mode), or when it is not a daemon's: it must belong
+    /// to root, this user or the `rtobd` user (whom `rtobctl` trusts too) and be writable
+    /// by nobody else, so that a directory someone else put in its place (e.g. under
+    /// /dev/shm before the daemon started) serves no forged telemetry.
     pub fn check_readable(&self) -> Result<(), IpcError> {
+        use std::os::unix::ffi::OsStrExt;
         let fail = |reason: String| IpcError::Directory {
             dir: self.0.display().to_string(),
             reason,
         };
-        // The outermost directory this user cannot enter, if any.
+        // The outermost directory this user cannot pass, if any.
         let mut ancestors: Vec<&Path> = self.0.ancestors().collect();
         ancestors.reverse();
         for a in ancestors {
@@ -168,19 +172,40 @@ impl IpcDir {
                 }
                 Err(e) => return Err(fail(format!("{}: {e}", a.display()))),
             };
-            if let Err(e) = std::fs::read_dir(a) {
+            let c = std::ffi::CString::new(a.as_os_str().as_bytes()).unwrap_or_default();
+            // The directory itself must be listable; its ancestors only passable.
+            let need = if a == self.0 {
+                libc::R_OK | libc::X_OK
+            } else {
+                libc::X_OK
+            };
+            // SAFETY: `c` is a NUL-terminated path.
+            if unsafe { libc::access(c.as_ptr(), need) } != 0 {
                 let gid = meta.gid();
                 let group = crate::daemon::server::group_name(gid);
                 return Err(fail(format!(
-                    "cannot enter {} ({e}): it belongs to uid {} group {} (mode {:o}); only \
+                    "cannot enter {} ({}): it belongs to uid {} group {} (mode {:o}); only \
                      the daemon's user and the members of its command group read its \
                      telemetry (`usermod -aG {} $USER`, then log in again)",
                     a.display(),
+                    std::io::Error::last_os_error(),
                     meta.uid(),
                     group.clone().unwrap_or_else(|| format!("gid {gid}")),
                     meta.mode() & 0o7777,
                     group.unwrap_or_else(|| gid.to_string()),
                 )));
+            }
+            if a == self.0 {
+                let trusted = crate::daemon::server::trusted_daemon_uids();
+                if !trusted.contains(&Some(meta.uid())) || meta.mode() & 0o002 != 0 {
+                    return Err(fail(format!(
+                        "belongs to uid {} with mode {:o}: not a daemon's (it must belong to \
+                         root, you or the `rtobd` user and be writable by nobody else); \
+                         someone may have put it there to serve forged telemetry",
+                        meta.uid(),
+                        meta.mode() & 0o7777
+                    )));
+                }
             }
         }
         Ok(())
@@ -272,7 +297,16 @@ mod tests {
             let mode = f.metadata().unwrap().mode() & 0o777;
             assert_eq!(mode, 0o666, "{:?}", f.path());
         }
-        let fence = std::fs::metadata(dir.path().parent().unwrap()).unwrap();
-        assert_eq!(fence.mode() & 0o777, 0o700, "the fence around them");
+        for sub in ["services", "nodes"] {
+            let m = std::fs::metadata(dir.path().join(sub)).unwrap();
+            assert!(m.is_dir(), "iceoryx2's {sub} directory is inside");
+        }
+        // The daemon's own preparation of such a directory: 0770 with a group, 0700 without.
+        let made = dir.path().parent().unwrap().join("made").join("iceoryx2");
+        crate::daemon::instance::prepare_ipc_dir(&made, None).unwrap();
+        let m = std::fs::metadata(&made).unwrap();
+        assert_eq!(m.mode() & 0o7777, 0o700);
+        let parent = std::fs::metadata(made.parent().unwrap()).unwrap();
+        assert_eq!(parent.mode() & 0o7777, 0o700);
     }
 }

@@ -1,5 +1,6 @@
-//! Tests over real iceoryx2 shared memory (/dev/shm, /tmp/iceoryx2). Every test uses its
-//! own service names (process id + counter), so parallel tests and runs never collide.
+//! Tests over real iceoryx2 shared memory, each in a directory of its own
+//! (`testing::TestIpcDir`, under /dev/shm) with its own service names, so parallel tests
+//! and runs never collide.
 
 use super::record::{csv_header, CsvRecorder, CycleTracker, McapRecorder, Table};
 use super::*;
