@@ -801,7 +801,7 @@ mod daemon_over_vcan {
                 format!("urdf = \"{root}/config/urdf/{stem}.urdf\""),
             ),
             (
-                format!("command-socket = \"/tmp/rtobd-{stem}/control.sock\""),
+                format!("command-socket = \"/dev/shm/rtobd-{stem}/control.sock\""),
                 format!(
                     "command-socket = \"{socket}\"\nreceive-deadline-fraction = 0.9\n\
                      cpu-affinity = [0]"
