@@ -108,7 +108,9 @@ impl IpcDir {
     /// Why this path cannot hold the resources (not absolute, not UTF-8, too long), or
     /// `None`. Pure: `check-config` runs it.
     pub fn invalid_reason(&self) -> Option<String> {
-        let s = self.0.to_str()?;
+        let Some(s) = self.0.to_str() else {
+            return Some(format!("{:?} is not valid UTF-8", self.0));
+        };
         if !self.0.is_absolute() {
             return Some(format!("{s:?} is not an absolute path"));
         }
@@ -129,13 +131,10 @@ impl IpcDir {
             dir: self.0.display().to_string(),
             reason,
         };
-        if self.0.to_str().is_none() {
-            return Err(bad("is not valid UTF-8".into()));
-        }
         if let Some(reason) = self.invalid_reason() {
             return Err(bad(reason));
         }
-        let mut text = self.0.to_str().unwrap_or_default().to_string();
+        let mut text = self.0.display().to_string();
         if !text.ends_with('/') {
             text.push('/');
         }
