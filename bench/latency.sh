@@ -1,44 +1,155 @@
 #!/usr/bin/env bash
-# Wake-up latency of rtobd's real-time loop against cyclictest on the same machine, in
-# the same run (one after the other, each alone): both at SCHED_FIFO 80, 1 kHz.
-# Usage: bench/latency.sh [seconds]   (default 20). Prints a Markdown table.
+# Wake-up latency of rtobd's real-time loop against cyclictest, in the same run, at the
+# same priority (SCHED_FIFO 80), interval and CPU, idle and with stress-ng loading the
+# other core (CPU; memory and cache), at 1 and 4 kHz. Each variant runs SECONDS in all,
+# in BLOCKS interleaved blocks (cyclictest, then each rtobd variant, then again), so
+# that the host's drift over the run falls on every variant alike.
+#
+# Variants (all on the same CPU, the last one):
+#   cyclictest       cyclictest -m -p 80 -a CPU -i PERIOD -h (its own histogram)
+#   rtobd sleep      bench/wake.rs sleep: rtobd's sleep and clock read alone
+#   rtobd cycle      bench/wake.rs cycle: the daemon's Cycle over the simulated bus, no
+#                    other threads (its simulation's time before each sleep reported)
+#   rtobd daemon     the daemon process (config/sim.toml at 1 kHz,
+#                    bench/config/pair-4khz.toml at 4 kHz), cpu-affinity = [CPU]: its
+#                    other threads (telemetry publisher, control server, main) anywhere
+#   daemon, others elsewhere   the same, the process started on the other CPUs
+#                    (taskset), so only its real-time thread runs on CPU
+# Quantiles are read the same way for all: the upper edge of the 1 us bucket.
+#
+# Usage: bench/latency.sh [SECONDS] [RATES] [LOADS] [OUT_DIR]
+#   defaults: 60, "1000 4000", "idle cpu memory", bench/out/latency
+# Prints Markdown to stdout, progress to stderr; aggregated histograms in OUT_DIR.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-secs=${1:-20}
-if ! command -v cyclictest >/dev/null; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq rt-tests >/dev/null
-fi
+secs=${1:-60}
+rates=${2:-1000 4000}
+loads=${3:-idle cpu memory}
+out=${4:-bench/out/latency}
+blocks=${BLOCKS:-4}
+block=$(( (secs + blocks - 1) / blocks ))
+ncpu=$(nproc)
+[ "$ncpu" -ge 2 ] || { echo "latency.sh: needs 2 CPUs (one measured, one loaded)" >&2; exit 1; }
+cpu=$((ncpu - 1))
+if [ "$cpu" -eq 1 ]; then others=0; else others=0-$((cpu - 1)); fi
+say() { echo "latency: $*" >&2; }
+need() {
+    command -v "$1" >/dev/null && return
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$2" >/dev/null
+}
+need cyclictest rt-tests
+need stress-ng stress-ng
 cargo build --release --quiet --bin rtobd --bin rtobctl
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+wake=$(cargo bench --bench wake --no-run 2>&1 | sed -n 's/.*Executable .* (\(.*\))$/\1/p' | tail -1)
+[ -x "$wake" ] || { echo "latency.sh: could not build bench/wake.rs" >&2; exit 1; }
+mkdir -p "$out"
+work=$(mktemp -d /dev/shm/rtobd-latency.XXXXXX)
+load_pid=
+cleanup() { if [ -n "$load_pid" ]; then kill "$load_pid" 2>/dev/null || true; fi; rm -rf "$work"; }
+trap cleanup EXIT
 
-# cyclictest: one thread, 1 ms interval, histogram in 1 us buckets up to 10 ms.
-cyclictest -m -p 80 -i 1000 -D "${secs}s" -q -h 10000 > "$work/cyclictest.txt" 2>/dev/null || true
-ct=$(awk '
-    /^[0-9]+/ { b = $1 + 0; n += $2; c[b] = $2; if (b > last) last = b }
-    /# Max Latencies/ { max = $4 }
-    END {
-        split("0.5 0.9 0.99", q, " "); s = 0; k = 1
-        for (i = 0; i <= last; i++) { s += c[i]; while (k <= 3 && s >= q[k] * n) { p[k] = i; k++ } }
-        printf "%d | %d | %d | %d | %d", n, p[1], p[2], p[3], max
-    }' "$work/cyclictest.txt")
+config_for() { # rate -> the daemon's configuration for it, with this run's socket and CPU
+    local src=config/sim.toml
+    [ "$1" = 4000 ] && src=bench/config/pair-4khz.toml
+    sed -E -e "s|^command-socket = .*|command-socket = \"$work/control.sock\"|" \
+        -e "s|^\[daemon\]$|[daemon]\ncpu-affinity = [$cpu]\nrequire-realtime = true|" "$src"
+    printf '\n[ipc]\nestimate-service = "latency-%s/estimate"\nstatus-service = "latency-%s/status"\n' $$ $$
+}
 
-# rtobd on its simulated drives, for the same time; its own histogram (1 us buckets).
-sed "s|/dev/shm/rtobd-sim/control.sock|$work/control.sock|" config/sim.toml > "$work/sim.toml"
-printf '\n[ipc]\nestimate-service = "bench-%s/estimate"\nstatus-service = "bench-%s/status"\n' $$ $$ >> "$work/sim.toml"
-./target/release/rtobd --config "$work/sim.toml" --duration $((secs + 2)) > /dev/null 2> "$work/rtobd.log" &
-pid=$!
-sleep "$((secs + 1))"
-stats=$(./target/release/rtobctl --socket "$work/control.sock" stats)
-wait "$pid" || true
-lat=$(sed -n 's/^wake-up latency us: p50 \([0-9]*\) p90 \([0-9]*\) p99 \([0-9]*\) max \([0-9]*\)/\1 | \2 | \3 | \4/p' <<<"$stats")
-cycles=$(sed -n 's/^cycles: //p' <<<"$stats")
-comp=$(sed -n 's/^compute time us: //p' <<<"$stats")
-overruns=$(sed -n 's/^overruns: //p' <<<"$stats")
+# One block of one variant; appends "wake|compute|sim LO HI N" lines to $2.
+run_cyclictest() { # rate file
+    local f="$work/ct.txt"
+    cyclictest -m -p 80 -a "$cpu" -i $((1000000 / $1)) -D "${block}s" -q -h 20000 >"$f" 2>/dev/null || true
+    awk '/^[0-9]+/ { if ($2 > 0) printf "wake %d %d %d\n", $1, $1 + 1, $2 }
+         /# Max Latencies/ { max = $4 + 0 } /# Histogram Overflows/ { over = $4 + 0 }
+         END { if (over > 0) printf "wake 20000 %d %d\n", max, over }' "$f" >>"$2"
+}
+run_wake() { # variant rate file
+    "$wake" "$1" "$2" "$cpu" "$block" "$work/w.txt"
+    grep -v '^#' "$work/w.txt" >>"$3"
+    sed -n 's/^# sim-made-late \([0-9]*\) overruns \([0-9]*\)/\1 \2/p' "$work/w.txt" >>"$3.late"
+}
+run_daemon() { # prefix rate file
+    config_for "$2" >"$work/d.toml"
+    rm -f "$work/h.txt"
+    # shellcheck disable=SC2086
+    $1 ./target/release/rtobd --config "$work/d.toml" --duration "$block" \
+        --latency-histogram "$work/h.txt" >/dev/null 2>"$work/d.log" ||
+        { cat "$work/d.log" >&2; echo "latency.sh: rtobd failed" >&2; exit 1; }
+    grep -v '^#' "$work/h.txt" >>"$3"
+}
 
-echo "| run ($(date -u +%Y-%m-%dT%H:%MZ), ${secs} s each, 1 kHz, SCHED_FIFO 80) | samples | p50 us | p90 us | p99 us | max us |"
-echo "|---|---|---|---|---|---|"
-echo "| cyclictest | $ct |"
-echo "| rtobd wake-up | $cycles | $lat |"
+# q FILE KIND P: the P-quantile (0..1; 1 = max) of KIND's lines, at bucket upper edges.
+q() {
+    awk -v k="$2" -v p="$3" '$1 == k { lo[n] = $2; hi[n] = $3; c[n] = $4; t += $4; n++ }
+        END {
+            if (t == 0) { print "-"; exit }
+            # buckets sorted by lower edge (appended blocks interleave)
+            for (i = 0; i < n; i++) for (j = i + 1; j < n; j++) if (lo[j] < lo[i]) {
+                x = lo[i]; lo[i] = lo[j]; lo[j] = x; x = hi[i]; hi[i] = hi[j]; hi[j] = x
+                x = c[i]; c[i] = c[j]; c[j] = x }
+            r = p * t; if (r < 1) r = 1; s = 0
+            for (i = 0; i < n; i++) { s += c[i]; if (s >= r - 1e-9) { print hi[i]; exit } }
+            print hi[n - 1]
+        }' "$1"
+}
+count() { awk -v k="$2" '$1 == k { t += $4 } END { print t + 0 }' "$1"; }
+late_over() { awk -v p="$2" '$1 == "wake" && $2 >= p { t += $4 } END { print t + 0 }' "$1"; }
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN { if (b > 0 && a != "-") printf "%.2f", a / b; else print "-" }'; }
+
+variants=(cyclictest sleep cycle daemon isolated)
+label() {
+    case $1 in
+        cyclictest) echo "cyclictest" ;; sleep) echo "rtobd sleep alone (bench/wake.rs)" ;;
+        cycle) echo "rtobd cycle, no other threads (bench/wake.rs)" ;;
+        daemon) echo "**rtobd daemon**" ;; isolated) echo "rtobd daemon, other threads on CPU $others" ;;
+    esac
+}
+
+echo "## Wake-up latency against cyclictest (\`bench/latency.sh $secs\`)"
 echo
-echo "rtobd compute time per cycle (2 axes, sim bus): $comp; overruns: $overruns"
+echo "$(date -u +%Y-%m-%dT%H:%MZ); SCHED_FIFO 80, memory locked, every variant on CPU $cpu;"
+echo "$secs s per variant in $blocks interleaved blocks of $block s; loads pinned to CPU $others."
+echo "Quantiles at the upper edge of 1 us buckets, us. Ratios: the variant against cyclictest."
+total=0
+for rate in $rates; do for load in $loads; do total=$((total + 1)); done; done
+k=0
+for rate in $rates; do
+    for load in $loads; do
+        k=$((k + 1))
+        tag="$rate-$load"
+        for v in "${variants[@]}"; do : >"$out/$tag-$v.txt"; : >"$out/$tag-$v.txt.late"; done
+        case $load in
+            idle) load_pid= ;;
+            cpu) stress-ng --taskset "$others" --cpu 1 --quiet & load_pid=$! ;;
+            memory) stress-ng --taskset "$others" --vm 1 --vm-bytes 512M --cache 1 --quiet & load_pid=$! ;;
+        esac
+        for b in $(seq "$blocks"); do
+            say "[$k/$total] $rate Hz, $load: block $b of $blocks (${block} s x ${#variants[@]})"
+            run_cyclictest "$rate" "$out/$tag-cyclictest.txt"
+            run_wake sleep "$rate" "$out/$tag-sleep.txt"
+            run_wake cycle "$rate" "$out/$tag-cycle.txt"
+            run_daemon "" "$rate" "$out/$tag-daemon.txt"
+            run_daemon "taskset -c $others" "$rate" "$out/$tag-isolated.txt"
+        done
+        if [ -n "$load_pid" ]; then kill "$load_pid" 2>/dev/null || true; wait "$load_pid" 2>/dev/null || true; load_pid=; fi
+        period_us=$((1000000 / rate))
+        echo
+        echo "### $rate Hz, $load"
+        echo
+        echo "| variant | wake-ups | >= 1 period late | p50 | p99 | p99.9 | max | p50 ratio | p99 ratio | p99.9 ratio |"
+        echo "|---|---|---|---|---|---|---|---|---|---|"
+        ct="$out/$tag-cyclictest.txt"
+        c50=$(q "$ct" wake 0.5) c99=$(q "$ct" wake 0.99) c999=$(q "$ct" wake 0.999)
+        for v in "${variants[@]}"; do
+            f="$out/$tag-$v.txt"
+            a50=$(q "$f" wake 0.5) a99=$(q "$f" wake 0.99) a999=$(q "$f" wake 0.999)
+            echo "| $(label "$v") | $(count "$f" wake) | $(late_over "$f" "$period_us") | $a50 | $a99 | $a999 | $(q "$f" wake 1) | $(ratio "$a50" "$c50") | $(ratio "$a99" "$c99") | $(ratio "$a999" "$c999") |"
+        done
+        cy="$out/$tag-cycle.txt" dm="$out/$tag-daemon.txt"
+        made_late=$(awk '{ t += $1 } END { print t + 0 }' "$cy.late")
+        echo
+        echo "rtobd cycle: the simulated drives' time before each sleep p50 $(q "$cy" sim 0.5) us, p99 $(q "$cy" sim 0.99) us; it made $made_late of $(count "$cy" wake) sleeps late."
+        echo "rtobd daemon: compute (wake to commands sent) p50 $(q "$dm" compute 0.5) us, p99 $(q "$dm" compute 0.99) us, max $(q "$dm" compute 1) us of a $period_us us period."
+    done
+done

@@ -29,7 +29,7 @@ pub use load::{
     FrameFormat, LoadVerdict,
 };
 pub use sdo_client::{run_sdo_plan, sdo_transfer, SdoTransferError};
-pub use sim::{SimBus, SimBusMode, SimPort};
+pub use sim::{SimBus, SimBusMode, SimPort, SimTiming};
 pub use socketcan::{
     restart_interface, wait_any_readable, SocketCanBus, SocketCanConfig, SocketCanStats,
 };

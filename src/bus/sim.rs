@@ -8,6 +8,7 @@ use super::{
     BusSet, CanBus, RxFrame, MAX_BUSES,
 };
 use crate::drive::CanFrame;
+use crate::rt::Histogram;
 use crate::sim::drive::{DriveTruth, FrameQueue, SimDrive};
 use crate::sim::SimArm;
 
@@ -15,6 +16,17 @@ pub use rtobd_core::sim::SimBusMode;
 
 /// Capacity of each bus's receive queue; beyond it frames are dropped and counted.
 pub const SIM_RX_CAPACITY: usize = 256;
+
+/// Where a real-time or paced simulated bus spends the loop's time before it sleeps:
+/// the drives' simulation runs then, so that it does not count as the loop's wake-up
+/// latency, unless it ends after the deadline. For benchmarks (`bench/wake.rs`).
+#[derive(Debug, Clone, Default)]
+pub struct SimTiming {
+    /// Time spent simulating the drives before each sleep.
+    pub before_sleep: Histogram,
+    /// Sleeps the simulation made late: it began before the deadline and ended after it.
+    pub made_late: u64,
+}
 
 /// One simulated bus's receive queue (fixed capacity, allocated once).
 struct RxQueue {
@@ -73,6 +85,7 @@ pub struct SimBus {
     /// Arms whose joints are some of the drives (on any buses): synced before the drives
     /// see a new time.
     arms: Vec<SimArm>,
+    timing: SimTiming,
 }
 
 impl SimBus {
@@ -108,7 +121,27 @@ impl SimBus {
             pace_period_ns,
             origin_ns: monotonic_now_ns(),
             arms: Vec::new(),
+            timing: SimTiming::default(),
         }
+    }
+
+    /// Where the loop's time went before its sleeps (real-time and paced modes).
+    pub fn timing(&self) -> &SimTiming {
+        &self.timing
+    }
+
+    /// Records the simulation that began at `began_ns` before a sleep until `t_ns`; true
+    /// when the deadline is still ahead.
+    fn note_simulated(&mut self, began_ns: u64, t_ns: u64) -> bool {
+        let ended_ns = self.clock_ns();
+        self.timing
+            .before_sleep
+            .record(ended_ns.saturating_sub(began_ns));
+        let ahead = ended_ns < t_ns;
+        if !ahead && began_ns < t_ns {
+            self.timing.made_late += 1;
+        }
+        ahead
     }
 
     /// The same drives on `count` buses, drive `i` on bus `drive_bus[i]` (configuration
@@ -367,17 +400,20 @@ impl BusSet for SimBus {
                 self.advance_drives_to(t, t);
             }
             SimBusMode::Paced => {
-                let stamp_ns = self.clock_ns().max(t_ns);
+                let began_ns = self.clock_ns();
+                let stamp_ns = began_ns.max(t_ns);
                 self.advance_drives_to(self.sim_ns + self.pace_period_ns, stamp_ns);
-                if self.clock_ns() < t_ns {
+                if self.note_simulated(began_ns, t_ns) {
                     sleep_until_ns(self.origin_ns + t_ns);
                 }
             }
             SimBusMode::RealTime => {
-                let now = self.clock_ns();
-                if now < t_ns {
+                let began_ns = self.clock_ns();
+                if began_ns < t_ns {
                     self.advance_drives_to(t_ns, t_ns);
-                    sleep_until_ns(self.origin_ns + t_ns);
+                    if self.note_simulated(began_ns, t_ns) {
+                        sleep_until_ns(self.origin_ns + t_ns);
+                    }
                 } else {
                     self.advance_drives();
                 }

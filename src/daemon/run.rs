@@ -15,9 +15,11 @@ use crate::bus::BusSet;
 use crate::config::{BusKind, Config};
 use crate::drive::AxisStatus;
 use crate::rt::sched::make_current_thread_realtime;
+use crate::rt::Histogram;
 use crate::rt::{describe_faults, Command, CommandRefusal, CommandRequest, EStopLine, Event};
+use anyhow::Context as _;
 use crossbeam_channel::{bounded, Receiver};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -37,6 +39,8 @@ pub struct RunOptions {
     pub duration_s: Option<f64>,
     /// Print a line of estimates twice a second.
     pub print: bool,
+    /// Where to write the loop's latency histograms at the stop.
+    pub latency_histogram: Option<PathBuf>,
 }
 
 pub fn run(opts: RunOptions) -> anyhow::Result<()> {
@@ -217,6 +221,7 @@ fn run_on<B: BusSet + Send + 'static>(
     let cpus = cfg.daemon.cpu_affinity.clone();
     let require_rt = cfg.daemon.require_realtime;
     let start_mode = parts.start_mode;
+    let keep_histograms = opts.latency_histogram.is_some();
     let rt_cmd_tx = cmd_tx.clone();
     let rt = std::thread::Builder::new()
         .name("rtobd-rt".into())
@@ -232,6 +237,8 @@ fn run_on<B: BusSet + Send + 'static>(
             cycle.enable_drives();
             let n = parts.axes.len();
             let mut start_mode_sent = false;
+            // Taken when the loop leaves, so the safe stop's cycles are not in it.
+            let mut histograms = keep_histograms.then(|| Box::new(LoopHistograms::default()));
             while !cycle.stop_requested() {
                 cycle.run_once();
                 if !start_mode_sent
@@ -246,10 +253,14 @@ fn run_on<B: BusSet + Send + 'static>(
                         .is_ok();
                 }
             }
+            if let Some(h) = histograms.as_mut() {
+                h.wakeup.clone_from(&cycle.stats().wakeup_latency);
+                h.compute.clone_from(&cycle.stats().compute);
+            }
             cycle.safe_shutdown((parts.stop.stop_cycles + 1000).max(2000));
             let mut bus = cycle.bus;
             take_down(&mut bus, &parts);
-            Some(())
+            Some(histograms)
         })?;
     match ready_rx.recv() {
         Ok(Err(why)) => {
@@ -343,13 +354,41 @@ fn run_on<B: BusSet + Send + 'static>(
         );
     }
     match rt.join() {
-        Ok(Some(())) => info!("stopped: drives disabled"),
+        Ok(Some(histograms)) => {
+            info!("stopped: drives disabled");
+            if let (Some(path), Some(h)) = (&opts.latency_histogram, histograms) {
+                h.write(path)
+                    .with_context(|| format!("writing --latency-histogram {}", path.display()))?;
+                info!(file = %path.display(), "latency histograms written");
+            }
+        }
         Ok(None) => {}
         Err(_) => error!("real-time thread panicked"),
     }
     server.stop();
     let _ = publisher.join();
     Ok(())
+}
+
+/// The loop's wake-up latency and compute-time histograms as the loop left them.
+#[derive(Default)]
+struct LoopHistograms {
+    wakeup: Histogram,
+    compute: Histogram,
+}
+
+impl LoopHistograms {
+    /// One `wake|compute LOWER_US UPPER_US COUNT` line per non-empty bucket.
+    fn write(&self, path: &Path) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        let mut text = String::from("# rtobd loop histograms: kind lower_us upper_us count\n");
+        for (kind, h) in [("wake", &self.wakeup), ("compute", &self.compute)] {
+            for (lo, hi, n) in h.buckets() {
+                let _ = writeln!(text, "{kind} {} {} {n}", lo / 1000, hi / 1000);
+            }
+        }
+        std::fs::write(path, text)
+    }
 }
 
 /// Overrun warnings at most once a second, with how many were folded in.

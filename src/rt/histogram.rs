@@ -94,6 +94,24 @@ impl Histogram {
         self.max_ns
     }
 
+    /// The non-empty buckets in order: (lower edge ns, upper edge ns, count). The overflow
+    /// bucket's upper edge is the maximum seen. For reports and plots, not the cycle.
+    pub fn buckets(&self) -> impl Iterator<Item = (u64, u64, u64)> + '_ {
+        self.counts
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| c > 0)
+            .map(|(b, &c)| {
+                let lower = if b == 0 { 0 } else { upper_ns(b - 1) };
+                let upper = if b == BUCKETS - 1 {
+                    self.max_ns.max(lower)
+                } else {
+                    upper_ns(b)
+                };
+                (lower, upper, u64::from(c))
+            })
+    }
+
     pub fn reset(&mut self) {
         self.counts.fill(0);
         self.total = 0;
@@ -104,6 +122,24 @@ impl Histogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn buckets_list_the_counts_with_their_edges() {
+        let mut h = Histogram::default();
+        h.record(50_500);
+        h.record(50_900);
+        h.record(2_150_000);
+        h.record(250_000_000);
+        let b: Vec<_> = h.buckets().collect();
+        assert_eq!(
+            b,
+            [
+                (50_000, 51_000, 2),
+                (2_100_000, 2_200_000, 1),
+                (100_000_000, 250_000_000, 1)
+            ]
+        );
+    }
 
     #[test]
     fn percentiles_at_bucket_edges() {

@@ -30,6 +30,11 @@ struct Cli {
     /// Write a line of estimates twice a second.
     #[arg(long)]
     print: bool,
+    /// At the stop, write the loop's wake-up latency and compute-time histograms to FILE
+    /// (text: one `wake|compute LOWER_US UPPER_US COUNT` line per non-empty bucket), as
+    /// `cyclictest -h` does; bench/latency.sh reads it.
+    #[arg(long, value_name = "FILE")]
+    latency_histogram: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -120,6 +125,7 @@ fn main() -> anyhow::Result<()> {
                 config: cli.config,
                 duration_s: cli.duration,
                 print: cli.print,
+                latency_histogram: cli.latency_histogram,
             })
         }
         Some(Cmd::CheckConfig { file }) => match rtobd::config::Config::load(&file) {
