@@ -33,14 +33,12 @@ ncpu=$(nproc)
 cpu=$((ncpu - 1))
 if [ "$cpu" -eq 1 ]; then others=0; else others=0-$((cpu - 1)); fi
 say() { echo "latency: $*" >&2; }
-need() {
-    command -v "$1" >/dev/null && return
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$2" >/dev/null
-}
-need cyclictest rt-tests
-need stress-ng stress-ng
+# shellcheck source=bench/lib.sh
+. bench/lib.sh
+bench_need cyclictest rt-tests
+bench_need stress-ng stress-ng
 cargo build --release --quiet --bin rtobd --bin rtobctl
-wake=$(cargo bench --bench wake --no-run 2>&1 | sed -n 's/.*Executable .* (\(.*\))$/\1/p' | tail -1)
+wake=$(bench_executable wake)
 [ -x "$wake" ] || { echo "latency.sh: could not build bench/wake.rs" >&2; exit 1; }
 mkdir -p "$out"
 work=$(mktemp -d /dev/shm/rtobd-latency.XXXXXX)
@@ -48,21 +46,9 @@ load_pid=
 cleanup() { if [ -n "$load_pid" ]; then kill "$load_pid" 2>/dev/null || true; fi; rm -rf "$work"; }
 trap cleanup EXIT
 
-config_for() { # rate -> the daemon's configuration for it, with this run's socket and CPU
-    local src=config/sim.toml
-    [ "$1" = 4000 ] && src=bench/config/pair-4khz.toml
-    sed -E -e "s|^command-socket = .*|command-socket = \"$work/control.sock\"|" \
-        -e "s|^\[daemon\]$|[daemon]\ncpu-affinity = [$cpu]\nrequire-realtime = true|" "$src"
-    printf '\n[ipc]\nestimate-service = "latency-%s/estimate"\nstatus-service = "latency-%s/status"\n' $$ $$
-}
-
-# One block of one variant; appends "wake|compute|sim LO HI N" lines to $2.
+# One block of one variant; each appends histogram lines to its file.
 run_cyclictest() { # rate file
-    local f="$work/ct.txt"
-    cyclictest -m -p 80 -a "$cpu" -i $((1000000 / $1)) -D "${block}s" -q -h 20000 >"$f" 2>/dev/null || true
-    awk '/^[0-9]+/ { if ($2 > 0) printf "wake %d %d %d\n", $1, $1 + 1, $2 }
-         /# Max Latencies/ { max = $4 + 0 } /# Histogram Overflows/ { over = $4 + 0 }
-         END { if (over > 0) printf "wake 20000 %d %d\n", max, over }' "$f" >>"$2"
+    bench_cyclictest -m -p 80 -a "$cpu" -i $((1000000 / $1)) -D "${block}s" >>"$2"
 }
 run_wake() { # variant rate file
     "$wake" "$1" "$2" "$cpu" "$block" "$work/w.txt"
@@ -70,7 +56,9 @@ run_wake() { # variant rate file
     sed -n 's/^# sim-made-late \([0-9]*\) overruns \([0-9]*\)/\1 \2/p' "$work/w.txt" >>"$3.late"
 }
 run_daemon() { # prefix rate file
-    config_for "$2" >"$work/d.toml"
+    local src=config/sim.toml
+    [ "$2" = 4000 ] && src=bench/config/pair-4khz.toml
+    bench_config "$src" "$work" "latency-$$" "cpu-affinity = [$cpu]\nrequire-realtime = true" >"$work/d.toml"
     rm -f "$work/h.txt"
     # shellcheck disable=SC2086
     $1 ./target/release/rtobd --config "$work/d.toml" --duration "$block" \
@@ -78,24 +66,6 @@ run_daemon() { # prefix rate file
         { cat "$work/d.log" >&2; echo "latency.sh: rtobd failed" >&2; exit 1; }
     grep -v '^#' "$work/h.txt" >>"$3"
 }
-
-# q FILE KIND P: the P-quantile (0..1; 1 = max) of KIND's lines, at bucket upper edges.
-q() {
-    awk -v k="$2" -v p="$3" '$1 == k { lo[n] = $2; hi[n] = $3; c[n] = $4; t += $4; n++ }
-        END {
-            if (t == 0) { print "-"; exit }
-            # buckets sorted by lower edge (appended blocks interleave)
-            for (i = 0; i < n; i++) for (j = i + 1; j < n; j++) if (lo[j] < lo[i]) {
-                x = lo[i]; lo[i] = lo[j]; lo[j] = x; x = hi[i]; hi[i] = hi[j]; hi[j] = x
-                x = c[i]; c[i] = c[j]; c[j] = x }
-            r = p * t; if (r < 1) r = 1; s = 0
-            for (i = 0; i < n; i++) { s += c[i]; if (s >= r - 1e-9) { print hi[i]; exit } }
-            print hi[n - 1]
-        }' "$1"
-}
-count() { awk -v k="$2" '$1 == k { t += $4 } END { print t + 0 }' "$1"; }
-late_over() { awk -v p="$2" '$1 == "wake" && $2 >= p { t += $4 } END { print t + 0 }' "$1"; }
-ratio() { awk -v a="$1" -v b="$2" 'BEGIN { if (b > 0 && a != "-") printf "%.2f", a / b; else print "-" }'; }
 
 variants=(cyclictest sleep cycle daemon isolated)
 label() {
@@ -140,16 +110,16 @@ for rate in $rates; do
         echo "| variant | wake-ups | >= 1 period late | p50 | p99 | p99.9 | max | p50 ratio | p99 ratio | p99.9 ratio |"
         echo "|---|---|---|---|---|---|---|---|---|---|"
         ct="$out/$tag-cyclictest.txt"
-        c50=$(q "$ct" wake 0.5) c99=$(q "$ct" wake 0.99) c999=$(q "$ct" wake 0.999)
+        c50=$(bench_q "$ct" wake 0.5) c99=$(bench_q "$ct" wake 0.99) c999=$(bench_q "$ct" wake 0.999)
         for v in "${variants[@]}"; do
             f="$out/$tag-$v.txt"
-            a50=$(q "$f" wake 0.5) a99=$(q "$f" wake 0.99) a999=$(q "$f" wake 0.999)
-            echo "| $(label "$v") | $(count "$f" wake) | $(late_over "$f" "$period_us") | $a50 | $a99 | $a999 | $(q "$f" wake 1) | $(ratio "$a50" "$c50") | $(ratio "$a99" "$c99") | $(ratio "$a999" "$c999") |"
+            a50=$(bench_q "$f" wake 0.5) a99=$(bench_q "$f" wake 0.99) a999=$(bench_q "$f" wake 0.999)
+            echo "| $(label "$v") | $(bench_count "$f" wake) | $(bench_late "$f" "$period_us") | $a50 | $a99 | $a999 | $(bench_q "$f" wake 1) | $(bench_ratio "$a50" "$c50") | $(bench_ratio "$a99" "$c99") | $(bench_ratio "$a999" "$c999") |"
         done
         cy="$out/$tag-cycle.txt" dm="$out/$tag-daemon.txt"
         made_late=$(awk '{ t += $1 } END { print t + 0 }' "$cy.late")
         echo
-        echo "rtobd cycle: the simulated drives' time before each sleep p50 $(q "$cy" sim 0.5) us, p99 $(q "$cy" sim 0.99) us; it made $made_late of $(count "$cy" wake) sleeps late."
-        echo "rtobd daemon: compute (wake to commands sent) p50 $(q "$dm" compute 0.5) us, p99 $(q "$dm" compute 0.99) us, max $(q "$dm" compute 1) us of a $period_us us period."
+        echo "rtobd cycle: the simulated drives' time before each sleep p50 $(bench_q "$cy" sim 0.5) us, p99 $(bench_q "$cy" sim 0.99) us; it made $made_late of $(bench_count "$cy" wake) sleeps late."
+        echo "rtobd daemon: compute (wake to commands sent) p50 $(bench_q "$dm" compute 0.5) us, p99 $(bench_q "$dm" compute 0.99) us, max $(bench_q "$dm" compute 1) us of a $period_us us period."
     done
 done

@@ -111,7 +111,12 @@ fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64) {
     let wake = difference(&rig.cycle.stats().wakeup_latency, &w0);
     let t = rig.cycle.bus.timing();
     let sim = difference(&t.before_sleep, &t0.before_sleep);
-    (wake, sim, t.made_late - t0.made_late, rig.cycle.stats().overruns)
+    (
+        wake,
+        sim,
+        t.made_late - t0.made_late,
+        rig.cycle.stats().overruns,
+    )
 }
 
 /// `after - before`, bucket by bucket (the histograms of one run at two times).
@@ -119,10 +124,7 @@ fn difference(after: &Histogram, before: &Histogram) -> Histogram {
     let mut d = Histogram::default();
     let old: Vec<(u64, u64, u64)> = before.buckets().collect();
     for (lo, hi, n) in after.buckets() {
-        let was = old
-            .iter()
-            .find(|b| b.0 == lo)
-            .map_or(0, |&(_, _, n)| n);
+        let was = old.iter().find(|b| b.0 == lo).map_or(0, |&(_, _, n)| n);
         // Record in the bucket's middle: the same bucket, whatever its width.
         for _ in 0..n.saturating_sub(was) {
             d.record((lo + hi) / 2);
