@@ -12,10 +12,13 @@
 use rtobd::plot::{write_png_against, Panel, Series};
 use std::path::Path;
 
-/// The `wake` buckets of a histogram file: (lower us, upper us, count).
-fn wake_buckets(path: &str) -> Vec<(f64, f64, f64)> {
+/// A histogram bucket: (lower edge us, upper edge us, count).
+type Bucket = (f64, f64, f64);
+
+/// The `wake` buckets of a histogram file.
+fn wake_buckets(path: &str) -> Vec<Bucket> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let mut b: Vec<(f64, f64, f64)> = text
+    let mut b: Vec<Bucket> = text
         .lines()
         .filter_map(|l| {
             let f: Vec<&str> = l.split_whitespace().collect();
@@ -30,7 +33,7 @@ fn wake_buckets(path: &str) -> Vec<(f64, f64, f64)> {
 }
 
 /// log10 of the share of samples above each x (floored at 1e-6).
-fn ccdf(buckets: &[(f64, f64, f64)], x_us: &[f64]) -> Vec<f64> {
+fn ccdf(buckets: &[Bucket], x_us: &[f64]) -> Vec<f64> {
     let total: f64 = buckets.iter().map(|b| b.2).sum::<f64>().max(1.0);
     x_us.iter()
         .map(|&x| {
@@ -41,7 +44,7 @@ fn ccdf(buckets: &[(f64, f64, f64)], x_us: &[f64]) -> Vec<f64> {
 }
 
 fn latency(out: &str, title: &str, curves: &[String]) {
-    let loaded: Vec<(String, Vec<(f64, f64, f64)>)> = curves
+    let loaded: Vec<(String, Vec<Bucket>)> = curves
         .iter()
         .map(|c| {
             let (label, file) = c.split_once('=').expect("LABEL=FILE");
@@ -89,7 +92,11 @@ fn axes(out: &str, csv: &str) {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     let x: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let columns: Vec<Vec<f64>> = (1..header.len())
@@ -124,14 +131,8 @@ fn axes(out: &str, csv: &str) {
             .collect(),
     })
     .collect();
-    write_png_against(
-        Path::new(out),
-        &x,
-        "axes",
-        (x[0], x[x.len() - 1]),
-        &panels,
-    )
-    .unwrap_or_else(|e| panic!("{out}: {e}"));
+    write_png_against(Path::new(out), &x, "axes", (x[0], x[x.len() - 1]), &panels)
+        .unwrap_or_else(|e| panic!("{out}: {e}"));
 }
 
 fn main() {

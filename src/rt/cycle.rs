@@ -336,6 +336,10 @@ pub struct Cycle<B: BusSet, T: Telemetry> {
     pedal: Option<PedalTracker>,
     /// The bus the clutch pedal's frames come on.
     pedal_bus: usize,
+    /// Where the search for a received frame's axis starts: the axis of the previous
+    /// frame. Drives answer in order, so the owner is found at once and a cycle's frame
+    /// handling stays linear in the axes rather than quadratic.
+    scan_from: usize,
     /// Bit `k` set: bus `k` has SYNC-driven (CiA 402) axes and gets SYNC and heartbeat.
     sync_buses: u32,
     theta: Vec<Option<f64>>,
@@ -425,6 +429,7 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
             tips: vec![TipWrench::default(); arm_count],
             pedal: config.clutch_pedal.map(|p| PedalTracker::new(p, now)),
             pedal_bus: 0,
+            scan_from: 0,
             sync_buses,
             theta: vec![None; n],
             frames: Vec::with_capacity(4 * n + 4),
@@ -800,7 +805,9 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
         for bus in 0..bus_count {
             for _ in 0..4 * self.axes.len() + 8 {
                 match self.bus.receive(bus, 0) {
-                    Ok(Some(ev)) => self.consume_event(bus, ev, prev_sync),
+                    Ok(Some(ev)) => {
+                        self.consume_event(bus, ev, prev_sync);
+                    }
                     _ => break,
                 }
             }
@@ -868,16 +875,19 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
         // Each bus in turn against the one deadline: the others' frames queue (stamped
         // by the kernel) meanwhile, so the exchange ends when the slowest bus answered.
         for bus in 0..bus_count {
-            loop {
-                if self
-                    .axes
-                    .iter()
-                    .all(|a| a.bus != bus || a.got_feedback >= a.expected_feedback)
-                {
-                    break;
-                }
+            // Counted once, then down as axes complete (not re-checked per frame).
+            let mut awaiting = self
+                .axes
+                .iter()
+                .filter(|a| a.bus == bus && a.got_feedback < a.expected_feedback)
+                .count();
+            while awaiting > 0 {
                 match self.bus.receive(bus, deadline) {
-                    Ok(Some(ev)) => self.consume_event(bus, ev, sync_ns),
+                    Ok(Some(ev)) => {
+                        if self.consume_event(bus, ev, sync_ns) {
+                            awaiting -= 1;
+                        }
+                    }
                     Ok(None) => break,
                     Err(_) => {
                         self.stats.receive_failures += 1;
@@ -923,8 +933,10 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
     }
 
     /// One event received on bus `bus`; a position in it is the sample of the SYNC at
-    /// `sync_ns` (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC).
-    fn consume_event(&mut self, bus: usize, ev: BusEvent, sync_ns: u64) {
+    /// `sync_ns` (under [`DriveClock::SyncLocked`], of the oldest unanswered SYNC). True
+    /// when it was the last feedback frame its axis expected this cycle.
+    fn consume_event(&mut self, bus: usize, ev: BusEvent, sync_ns: u64) -> bool {
+        let mut completed = false;
         let clock = self.config.drive_clock;
         match ev {
             BusEvent::Frame(rx) => {
@@ -932,17 +944,24 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                 if bus == self.pedal_bus {
                     if let Some(p) = &mut self.pedal {
                         if p.observe(&rx.frame, self.bus.now_ns()) {
-                            return;
+                            return false;
                         }
                     }
                 }
-                for a in self.axes.iter_mut().filter(|a| a.bus == bus) {
+                let n = self.axes.len();
+                for k in 0..n {
+                    let i = (self.scan_from + k) % n;
+                    let a = &mut self.axes[i];
+                    if a.bus != bus {
+                        continue;
+                    }
                     if let Some(hb) = &mut a.heartbeat {
                         let stamp_ns = match clock {
                             DriveClock::Wall => rx.timestamp_ns,
                             DriveClock::SyncLocked => sync_ns,
                         };
                         if hb.observe(stamp_ns / 1000, &rx.frame).is_ok() {
+                            self.scan_from = i;
                             break;
                         }
                     }
@@ -951,6 +970,7 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                         match a.drive.consume(&rx.frame) {
                             Ok(Consumed::Feedback) => {
                                 a.got_feedback = a.got_feedback.saturating_add(1);
+                                completed = a.got_feedback == a.expected_feedback;
                                 if a.drive.feedback().position_updates != before {
                                     a.got_position = true;
                                     a.sample_sync_ns = match (clock, a.heartbeat.is_some()) {
@@ -964,6 +984,7 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                             Ok(Consumed::Emergency(e)) => a.emcy_seen |= e.error_code != 0,
                             _ => {}
                         }
+                        self.scan_from = i;
                         break;
                     }
                 }
@@ -989,6 +1010,7 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
                 self.stats.buses[bus].bus_off = self.bus_off[bus];
             }
         }
+        completed
     }
 
     fn compute_and_send(&mut self, now_ns: u64) {
