@@ -10,7 +10,8 @@ cd "$(dirname "$0")/.."
 secs=${1:-600}
 say() { echo "memory: $*" >&2; }
 say "allocations per cycle (cargo test --release --test no_alloc) ..."
-allocs=$(cargo test --release --quiet --test no_alloc 2>&1 | grep -E '^test result' | tail -1)
+allocs=$(cargo test --release --quiet --test no_alloc 2>&1 | sed -n 's/^test result: ok\. \([0-9]*\) passed; 0 failed.*/0 (its \1 tests pass)/p' | tail -1)
+[ -n "$allocs" ] || { echo "memory.sh: tests/no_alloc.rs failed: the cycle allocates" >&2; exit 1; }
 cargo build --release --quiet --bin rtobd --bin rtobctl
 work=$(mktemp -d /dev/shm/rtobd-memory.XXXXXX)
 pid=
