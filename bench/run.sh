@@ -5,7 +5,8 @@
 # it, the memory run 10 min, the two VM parts 10-20 min).
 #
 # Usage: bench/run.sh [--quick] [PART...]
-#   PART: compute latency ipc bus console memory peer (default: all, in that order)
+#   PART: compute latency ipc console bus peer memory (default: all, in that order; the
+#   memory run, which is not timing, runs beside the VM parts bus and peer)
 #   --quick: every duration cut about tenfold, to check the scripts (figures meaningless)
 # Run on a quiet machine: nothing else building or running. Root is needed for
 # SCHED_FIFO, mlockall, the packages (rt-tests, stress-ng, valgrind, strace) and the VM.
@@ -20,7 +21,7 @@ for a in "$@"; do
         *) echo "usage: bench/run.sh [--quick] [compute|latency|ipc|bus|console|memory|peer ...]" >&2; exit 2 ;;
     esac
 done
-[ ${#parts[@]} -gt 0 ] || parts=(compute latency ipc bus console memory peer)
+[ ${#parts[@]} -gt 0 ] || parts=(compute latency ipc console bus peer memory)
 # shellcheck source=bench/lib.sh
 . bench/lib.sh
 out=bench/out
@@ -100,9 +101,17 @@ part_console() {
     bash bench/console.sh "$(d 60 8)" "$(d 10 3)" >"$sections/5-console.md"
 }
 
+memory_pid=
+start_memory() {
+    [ -z "$memory_pid" ] || return 0
+    progress "memory: allocations, resident memory and page faults (bench/memory.sh, $(d 10 1) min, in the background)"
+    bash bench/memory.sh "$(d 600 30)" >"$sections/6-memory.md" &
+    memory_pid=$!
+}
 part_memory() {
-    progress "memory: allocations, resident memory and page faults (bench/memory.sh, $(d 10 1) min)"
-    bash bench/memory.sh "$(d 600 30)" >"$sections/6-memory.md"
+    start_memory
+    progress "memory: waiting for bench/memory.sh"
+    wait "$memory_pid"
 }
 
 part_peer() {
@@ -112,6 +121,9 @@ part_peer() {
 
 for p in "${parts[@]}"; do
     k=$((k + 1))
+    case " ${parts[*]} " in
+        *" memory "*) if [ "$p" = bus ] || [ "$p" = peer ]; then start_memory; fi ;;
+    esac
     "part_$p"
 done
 
