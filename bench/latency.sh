@@ -53,7 +53,7 @@ run_cyclictest() { # rate file
 run_wake() { # variant rate file
     "$wake" "$1" "$2" "$cpu" "$block" "$work/w.txt"
     grep -v '^#' "$work/w.txt" >>"$3"
-    sed -n 's/^# sim-made-late \([0-9]*\) overruns \([0-9]*\)/\1 \2/p' "$work/w.txt" >>"$3.late"
+    sed -n -e 's/^# sim-made-late \([0-9]*\) overruns \([0-9]*\)/\1 \2/p' -e 's/^# \(faulted\)-after \([0-9]*\)/\1 \2/p' "$work/w.txt" >>"$3.late"
 }
 run_daemon() { # prefix rate file
     local src=config/sim.toml
@@ -117,9 +117,10 @@ for rate in $rates; do
             echo "| $(label "$v") | $(bench_count "$f" wake) | $(bench_late "$f" "$period_us") | $a50 | $a99 | $a999 | $(bench_q "$f" wake 1) | $(bench_ratio "$a50" "$c50") | $(bench_ratio "$a99" "$c99") | $(bench_ratio "$a999" "$c999") |"
         done
         cy="$out/$tag-cycle.txt" dm="$out/$tag-daemon.txt"
-        made_late=$(awk '{ t += $1 } END { print t + 0 }' "$cy.late")
+        made_late=$(awk '$1 != "faulted" { t += $1 } END { print t + 0 }' "$cy.late")
         echo
-        echo "rtobd cycle: the simulated drives' time before each sleep p50 $(bench_q "$cy" sim 0.5) us, p99 $(bench_q "$cy" sim 0.99) us; it made $made_late of $(bench_count "$cy" wake) sleeps late."
+        faults=$(grep -c '^faulted' "$cy.late" || true)
+        echo "rtobd cycle: the simulated drives' time before each sleep p50 $(bench_q "$cy" sim 0.5) us, p99 $(bench_q "$cy" sim 0.99) us; it made $made_late of $(bench_count "$cy" wake) sleeps late; blocks whose drives faulted (a host stall past their watchdog; the block went on in fault-stop): $faults of $blocks."
         echo "rtobd daemon: compute (wake to commands sent) p50 $(bench_q "$dm" compute 0.5) us, p99 $(bench_q "$dm" compute 0.99) us, max $(bench_q "$dm" compute 1) us of a $period_us us period."
     done
 done

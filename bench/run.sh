@@ -61,7 +61,7 @@ part_compute() {
 part_latency() {
     progress "wake-up latency against cyclictest (1 and 4 kHz, idle, cpu, memory)"
     local secs
-    secs=$(d 60 8)
+    secs=$(d 40 8)
     bash bench/latency.sh "$secs" "1000 4000" "idle cpu memory" "$out/latency" >"$sections/2-latency.md"
     for rate in 1000 4000; do
         for load in idle cpu memory; do

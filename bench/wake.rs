@@ -76,7 +76,7 @@ fn sleep_only(period_ns: u64, cycles: u64) -> Histogram {
 }
 
 /// The daemon's cycle over the simulated bus in real time.
-fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64) {
+fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64, Option<u64>) {
     let mut b = if rate_hz > 1000 {
         let mut b = RigBuilder::mit_damiao(&[1, 2]).pair();
         b.frame_kind = FrameKind::Fd { brs: true };
@@ -98,15 +98,21 @@ fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64) {
         rig.cycle.stats().wakeup_latency.clone(),
         rig.cycle.bus.timing().clone(),
     );
-    for _ in 0..cycles {
+    // A host stall longer than the simulated drives' watchdog faults them, as it would
+    // real drives: the cycle then goes on in its safe state (less work per cycle), and
+    // the fault is reported with the figures rather than ending the measurement.
+    let mut fault_cycle = None;
+    for k in 0..cycles {
         rig.cycle.run_once();
+        if fault_cycle.is_none() && rig.cycle.latch().is_faulted() {
+            fault_cycle = Some(k);
+        }
     }
-    if rig.cycle.latch().is_faulted() {
+    if let Some(k) = fault_cycle {
         eprintln!(
-            "wake: the cycle faulted: {}",
+            "wake: the cycle faulted after {k} of {cycles} measured cycles ({}); the rest ran in fault-stop",
             rtobd::rt::describe_faults(rig.cycle.latch().flags())
         );
-        std::process::exit(1);
     }
     let wake = difference(&rig.cycle.stats().wakeup_latency, &w0);
     let t = rig.cycle.bus.timing();
@@ -116,6 +122,7 @@ fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64) {
         sim,
         t.made_late - t0.made_late,
         rig.cycle.stats().overruns,
+        fault_cycle,
     )
 }
 
@@ -158,10 +165,13 @@ fn main() {
             match a.variant.as_str() {
                 "sleep" => lines(&mut text, "wake", &sleep_only(period_ns, cycles)),
                 "cycle" => {
-                    let (wake, sim, made_late, overruns) = daemon_cycle(a.rate_hz, cycles);
+                    let (wake, sim, made_late, overruns, fault) = daemon_cycle(a.rate_hz, cycles);
                     lines(&mut text, "wake", &wake);
                     lines(&mut text, "sim", &sim);
                     let _ = writeln!(text, "# sim-made-late {made_late} overruns {overruns}");
+                    if let Some(k) = fault {
+                        let _ = writeln!(text, "# faulted-after {k}");
+                    }
                 }
                 other => {
                     eprintln!("wake: unknown variant {other:?}: sleep or cycle");
