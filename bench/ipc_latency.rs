@@ -61,7 +61,8 @@ fn read(sub: &mut EstimateSubscriber, span: Duration, blocking: bool) -> (Vec<u6
     (lat, gaps)
 }
 
-fn daemon_at_1khz() {
+/// The 1 kHz rows; returns the daemon's loss counters after the run.
+fn daemon_at_1khz() -> String {
     let dir = std::env::temp_dir().join(format!("rtobd-bench-ipc-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let socket = dir.join("control.sock").display().to_string();
@@ -96,9 +97,10 @@ fn daemon_at_1khz() {
         .lines()
         .filter(|l| l.contains("not queued") || l.contains("misses") || l.contains("lost"))
         .collect();
-    println!("\ndaemon counters after the run: {}\n", losses.join("; "));
+    let counters = losses.join("; ");
     daemon.signal(libc::SIGTERM);
     let _ = daemon.child.wait();
+    counters
 }
 
 fn paced_at_4khz() {
@@ -179,7 +181,8 @@ fn main() {
     }
     println!("| path | samples | gaps | p50 us | p99 us | p99.9 us | max us |");
     println!("|---|---|---|---|---|---|---|");
-    daemon_at_1khz();
+    let counters = daemon_at_1khz();
     paced_at_4khz();
     cost_in_cycle();
+    println!("\nThe daemon's counters after the 1 kHz run: {counters}");
 }
