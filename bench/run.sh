@@ -42,6 +42,8 @@ part_compute() {
     {
         echo "## Compute per cycle, on the daemon's own path (\`cargo bench --bench cycle\`, \`bench/callgrind.sh\`)"
         echo
+        echo "$(date -u +%Y-%m-%dT%H:%MZ)."
+        echo
         echo "Pure step: \`Controller::step\`, every axis through the one per-axis step (velocity"
         echo "estimate, DOB, RTOB, the mode's law, current limit). Full cycle: \`Cycle::run_once\`"
         echo "over the simulated bus in lockstep, CiA 402 drives in hold: SYNC, feedback decoded,"
