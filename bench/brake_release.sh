@@ -2,7 +2,7 @@
 # The soak's velocity-limit latches, reproduced: the built-in simulation in idle, an
 # e-stop (fault-stop: damping, drives disabled, the simulated holding brakes engage),
 # HOLD_S seconds stopped while the simulated hand keeps following its stroke against the
-# braked master, clear-fault (drives re-enable in idle: brakes release into zero torque),
+# braked master, clear-fault (drives re-enable in hold: the brakes release into gravity hold),
 # then `mode bilateral` WAIT_S later. Prints each trial's faults one second after.
 #
 # Usage: bench/brake_release.sh [TRIALS] [HOLD_S] [WAIT_S]   (defaults 8, 15, 0.02)

@@ -84,6 +84,9 @@ pub struct RigBuilder {
     pub boot_time_us: u64,
     /// How long the bring-up waits for a boot-up message, ms.
     pub boot_timeout_ms: u32,
+    /// The simulated CiA 402 drives have holding brakes (engaged outside Operation
+    /// Enabled).
+    pub holding_brake: bool,
     /// CiA 402: the PDOs the start-up plan installs and the codecs decode.
     pub pdo_mapping: CstPdoMapping,
     /// The clutch pedal's frame and bit, if any.
@@ -119,6 +122,7 @@ impl RigBuilder {
             sdo_timeout_ns: 50_000_000,
             boot_time_us: 0,
             boot_timeout_ms: 2000,
+            holding_brake: false,
             overrun_storm: 50,
             pdo_mapping: CstPdoMapping::Standard,
             clutch_pedal: None,
@@ -183,6 +187,7 @@ impl RigBuilder {
                         );
                         (c.nominal, c.environment) = (nominal, environment);
                         c.boot_time_us = self.boot_time_us;
+                        c.holding_brake = self.holding_brake;
                         SimDriveConfig::Cia402(c)
                     }
                     RigDrives::MitDamiao => {

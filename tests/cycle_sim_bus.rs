@@ -120,7 +120,8 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         .iter()
         .any(|e| matches!(e, Event::CommandDone { result: Err(_), .. })));
 
-    // Clear: drives re-enable in idle with zero torque (no stale command).
+    // Clear: drives re-enable in hold (no stale command: what they apply is the hold law
+    // at the present state, gravity compensation, not the bilateral command of before).
     r.send(Command::ClearFault);
     r.run(100);
     let ev = r.events();
@@ -130,15 +131,18 @@ fn cia402_pair_enables_tracks_faults_clears_and_shuts_down() {
         rtobd::rt::describe_faults(r.cycle.latch().flags()),
         r.cycle.bus.truth(1)
     );
-    assert_eq!(r.cycle.mode(), Mode::Idle);
+    assert_eq!(r.cycle.mode(), Mode::Hold);
     for i in 0..2 {
         let t = r.cycle.bus.truth(i).unwrap();
         assert!(t.enabled && !t.fault, "drive {i} re-enabled: {t:?}");
-        assert_eq!(
-            t.applied_torque_nm, 0.0,
-            "idle after clear applies no torque"
-        );
     }
+    // The slave (no hand on it) at rest: it applies its gravity torque, within the
+    // friction compensation and damping.
+    let t = r.cycle.bus.truth(1).unwrap();
+    assert!(
+        (t.applied_torque_nm - t.plant.gravity_nm).abs() < joint().friction.static_nm,
+        "hold after clear applies gravity: {t:?}"
+    );
 
     // Shutdown: safe stop, then every drive disabled.
     r.cycle.safe_shutdown(500);
@@ -164,11 +168,57 @@ fn host_injected_fault_latches_and_clears() {
     assert!(!r.cycle.bus.truth(0).unwrap().enabled);
     r.send(Command::ClearFault);
     r.run(50);
-    assert!(!r.cycle.latch().is_faulted() && r.cycle.mode() == Mode::Idle);
+    assert!(!r.cycle.latch().is_faulted() && r.cycle.mode() == Mode::Hold);
+}
+
+/// A fault clear re-enables the drives in hold, not in zero torque: the simulated holding
+/// brake held the joint through the stop with its link horizontal (gravity at its peak,
+/// about 8 % of rated at the motor, more than static friction), and the brake releases at
+/// the enable. In zero torque the joint would fall at once.
+#[test]
+fn a_fault_clear_re_enables_in_hold_so_a_braked_joint_under_gravity_stays_put() {
+    let mut b = RigBuilder::cia402(&[1]);
+    b.holding_brake = true;
+    let mut r = b.build_sim(NoTelemetry);
+    let j = joint();
+    assert!(
+        j.gravity_motor_nm(0.0) > j.friction.static_nm,
+        "the joint would fall"
+    );
+    r.cycle.enable_drives();
+    r.send(Command::SetMode(Mode::Hold));
+    r.run(500);
+    r.send(Command::EStop);
+    r.run(500);
+    let t = r.cycle.bus.truth(0).unwrap();
+    assert!(
+        !t.enabled && t.plant.brake_nm != 0.0,
+        "stopped on its brake: {t:?}"
+    );
+    let braked_rad = j.load_angle_rad(t.plant.theta_rad);
+    r.send(Command::ClearFault);
+    let mut worst_rad = 0.0f64;
+    for _ in 0..2000 {
+        r.cycle.run_once();
+        let theta_rad = j.load_angle_rad(r.cycle.bus.truth(0).unwrap().plant.theta_rad);
+        worst_rad = worst_rad.max((theta_rad - braked_rad).abs());
+    }
+    let t = r.cycle.bus.truth(0).unwrap();
+    assert!(
+        t.enabled && t.plant.brake_nm == 0.0,
+        "brake released: {t:?}"
+    );
+    // Hold's gravity model is exact here: 9 urad at the link was seen. Re-enabled in zero
+    // torque, the joint fell 1.9 rad in these 2 s.
+    assert!(
+        worst_rad < 1e-3,
+        "moved {worst_rad} rad at the link after the clear"
+    );
+    assert!(!r.cycle.latch().is_faulted() && r.cycle.mode() == Mode::Hold);
 }
 
 /// The same cycle with Damiao MIT-mode motors: enable (enter motor mode), hold, motor
-/// fault in the status nibble -> latch, clear (clear-error + re-enter), zero torque.
+/// fault in the status nibble -> latch, clear (clear-error + re-enter), hold.
 #[test]
 fn mit_pair_enables_holds_faults_and_clears() {
     // Link mounted vertical (offset pi/2): at rest it does not fall in idle, and motion
@@ -232,7 +282,7 @@ fn mit_pair_enables_holds_faults_and_clears() {
         let t = r.cycle.bus.truth(i).unwrap();
         assert!(
             t.enabled && t.applied_torque_nm.abs() <= quantum,
-            "motor {i} back, idle, zero torque: {t:?}"
+            "motor {i} back in hold: at rest, link upright, no gravity to hold: {t:?}"
         );
     }
     r.cycle.safe_shutdown(300);

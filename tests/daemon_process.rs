@@ -258,9 +258,9 @@ fn daemon_runs_takes_commands_and_stops_safely() {
     d.wait_for("fault cleared", Duration::from_secs(2));
     poll_until(
         Duration::from_secs(10),
-        "status shows the fault cleared, in idle",
+        "status shows the fault cleared, in hold",
         || d.ctl("status").1,
-        |t| t.lines().any(|l| l == "faults: none") && t.lines().any(|l| l == "mode: idle"),
+        |t| t.lines().any(|l| l == "faults: none") && t.lines().any(|l| l == "mode: hold"),
     );
 
     // SIGTERM: safe stop, drives disabled, clean exit.

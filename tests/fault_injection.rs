@@ -385,7 +385,7 @@ fn an_interface_that_goes_down_and_comes_back() {
     assert_ne!(r.cycle.latch().flags() & fault::FEEDBACK_LOST, 0);
     r.run(1000);
     assert_eq!(r.cycle.mode(), Mode::FaultStop);
-    // Back: clear-fault is accepted and the drives come back in idle.
+    // Back: clear-fault is accepted and the drives come back in hold.
     r.cycle.bus.injection = Injection::None;
     r.run(200);
     r.send(Command::ClearFault);
@@ -395,5 +395,5 @@ fn an_interface_that_goes_down_and_comes_back() {
         "{}",
         describe_faults(r.cycle.latch().flags())
     );
-    assert_eq!(r.cycle.mode(), Mode::Idle);
+    assert_eq!(r.cycle.mode(), Mode::Hold);
 }

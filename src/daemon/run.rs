@@ -453,7 +453,7 @@ fn drain_events(
                 )
             }
             Event::FaultCleared { cycle } => {
-                info!(cycle, "fault cleared, drives re-enabling in idle")
+                info!(cycle, "fault cleared, drives re-enabling in hold")
             }
             Event::DrivesDisabled { cycle } => warn!(cycle, "drives disabled"),
             Event::ClutchPedal { pressed, cycle } => {

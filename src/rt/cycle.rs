@@ -673,12 +673,15 @@ impl<B: BusSet, T: Telemetry> Cycle<B, T> {
         for a in &mut self.axes {
             a.emcy_seen = false;
         }
+        // The drives come back in hold (gravity compensation and damping): their holding
+        // brakes release at the enable, and a joint under a load (gravity on an arm stopped
+        // away from rest, a hand on the handle) must not be released into zero torque.
         let from = self.controller.mode();
-        self.controller.set_mode(Mode::Idle);
+        self.controller.set_mode(Mode::Hold);
         self.controller.reset_commands();
         self.emit(Event::ModeChanged {
             from,
-            to: Mode::Idle,
+            to: Mode::Hold,
             cycle: self.stats.cycles,
         });
         self.enable_drives();
