@@ -3,7 +3,7 @@
 # a reader recording every sample, periodic mode changes and injected faults (an e-stop and
 # a stall of the real-time thread, each followed by clear-fault and bilateral again).
 # Every minute one row: cycles, overruns, faults seen since the last row, RSS; at the end
-# the totals and the reader's drops.
+# the totals and the reader's drops. The real-time thread is pinned to the last CPU.
 # Usage: bench/soak.sh [SECONDS] [RTOBD_BIN] [RTOBCTL_BIN] [RTOB_LOG_BIN]
 #        (default 3600 s, target/release binaries)
 set -euo pipefail
@@ -14,7 +14,11 @@ rtobctl=${3:-target/release/rtobctl}
 rtoblog=${4:-target/release/rtob-log}
 dir=$(mktemp -d /dev/shm/rtobd-soak.XXXXXX)  # a RAM file system, as the shared memory should be
 tag=soak-$$
-sed -e "s|/dev/shm/rtobd-sim/control.sock|$dir/control.sock|" config/sim.toml >"$dir/sim.toml"
+# The real-time thread on the last CPU, as a console's config pins it (config/rtobd.toml).
+rt_cpu=$(( $(nproc) - 1 ))
+sed -e "s|^command-socket = \"/dev/shm/rtobd-sim/control.sock\"|command-socket = \"$dir/control.sock\"\ncpu-affinity = [$rt_cpu]|" \
+    config/sim.toml >"$dir/sim.toml"
+grep -q "^cpu-affinity = \[$rt_cpu\]" "$dir/sim.toml" || { echo "soak: config/sim.toml's command-socket line changed" >&2; exit 1; }
 printf '\n[ipc]\nestimate-service = "%s/estimate"\nstatus-service = "%s/status"\n' "$tag" "$tag" >>"$dir/sim.toml"
 RTOBD_DEBUG_COMMANDS=1 "$rtobd" --config "$dir/sim.toml" 2>"$dir/daemon.log" &
 daemon=$!

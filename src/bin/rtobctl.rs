@@ -32,7 +32,7 @@ enum Request {
     /// Emergency stop: safe stop, drives disabled, fault latched.
     Estop,
     /// Clear a latched fault (refused while its cause persists); the drives re-enable in
-    /// idle with zero torque.
+    /// hold (gravity compensation and damping: a braked joint stays where it is).
     ClearFault,
     /// The clutch (a console's clutch pedal): `on` holds every bilateral pair (the slaves
     /// stay, the masters move freely under gravity compensation) so the operator can
