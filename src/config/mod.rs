@@ -218,21 +218,6 @@ impl Config {
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let mut taken = vec![None; axes.len()];
-        let mut pairs: Vec<PairSettings> = Vec::with_capacity(raw.pair.len());
-        for (i, p) in raw.pair.iter().enumerate() {
-            let p = pair::pair(i, p, &axes, &mut taken)?;
-            if let Some(j) = pairs.iter().position(|q| q.name == p.name) {
-                return Err(ConfigError::new(
-                    format!("pair[{i}].name"),
-                    format!(
-                        "{:?} is also the name of pair[{j}]; pair names must be unique",
-                        p.name
-                    ),
-                ));
-            }
-            pairs.push(p);
-        }
         if raw.arm.len() > MAX_ARMS {
             return Err(ConfigError::new(
                 "arm",
@@ -259,10 +244,36 @@ impl Config {
             }
             arms.push(a);
         }
+        // `[[pair]]`s, then each `[[arm-pair]]`'s pairs; `origin[k]` is pair k's section.
+        let mut taken: Vec<Option<String>> = vec![None; axes.len()];
+        let mut pairs: Vec<PairSettings> = Vec::with_capacity(raw.pair.len());
+        let mut origin: Vec<String> = Vec::with_capacity(raw.pair.len());
+        let mut add = |p: PairSettings, section: String| {
+            if let Some(j) = pairs.iter().position(|q| q.name == p.name) {
+                return Err(ConfigError::new(
+                    format!("{section}.name"),
+                    format!(
+                        "{:?} is also the name of {}; pair names must be unique",
+                        p.name, origin[j]
+                    ),
+                ));
+            }
+            pairs.push(p);
+            origin.push(section);
+            Ok(())
+        };
+        for (i, p) in raw.pair.iter().enumerate() {
+            add(pair::pair(i, p, &axes, &mut taken)?, format!("pair[{i}]"))?;
+        }
+        for (i, p) in raw.arm_pair.iter().enumerate() {
+            for p in pair::arm_pair(i, p, &arms, &axes, &mut taken)? {
+                add(p, format!("arm-pair[{i}]"))?;
+            }
+        }
         if daemon.mode_at_start == StartMode::Bilateral && pairs.is_empty() {
             return Err(ConfigError::new(
                 "daemon.mode-at-start",
-                "\"bilateral\" needs at least one [[pair]]; add a pair or start in \"idle\" or \"hold\"",
+                "\"bilateral\" needs at least one [[pair]] or [[arm-pair]]; add a pair or start in \"idle\" or \"hold\"",
             ));
         }
         let clutch = clutch::clutch(&raw.clutch, &bus, &axes)?;

@@ -1,5 +1,6 @@
 //! `[[pair]]`: a master and a slave axis under bilateral control.
 
+use super::arm::ArmSettings;
 use super::axis::AxisSettings;
 use super::check::{finite, join, name, num, positive, real_or, required, Result};
 use super::raw::{GainsPreset, RawGains, RawHandOff, RawPair, RawSideGains};
@@ -170,61 +171,61 @@ fn scale(path: &str, v: Option<f64>) -> Result<f64> {
     })
 }
 
-/// Validate pair `index`; `taken[i]` is the pair that already uses axis i.
-pub fn pair(
-    index: usize,
-    raw: &RawPair,
+/// Mark axis `i` as `owner`'s; `taken[i]` names the section that already has it.
+fn claim(
+    taken: &mut [Option<String>],
+    i: usize,
     axes: &[AxisSettings],
-    taken: &mut [Option<usize>],
-) -> Result<PairSettings> {
-    let prefix = format!("pair[{index}]");
-    let k = |key: &str| join(&prefix, key);
-    let pair_name = name(
-        &k("name"),
-        required(&k("name"), raw.name.as_deref(), "a unique pair name")?,
-        "give a unique, non-empty name",
-    )?;
-    let mut find = |key: &str, v: Option<&str>| -> Result<usize> {
-        let n = required(&k(key), v, &format!("the {key} axis's name"))?;
-        let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
-        let i = known.iter().position(|a| *a == n).ok_or_else(|| {
-            ConfigError::new(
-                k(key),
-                format!("{n:?} is not an axis; allowed: one of {known:?}"),
-            )
-        })?;
-        if let Some(other) = taken[i] {
-            return Err(ConfigError::new(
-                k(key),
-                format!(
-                    "axis {n:?} is already in pair[{other}]; an axis belongs to at most one pair"
-                ),
-            ));
-        }
-        taken[i] = Some(index);
-        Ok(i)
-    };
-    let master = find("master", raw.master.as_deref())?;
-    if raw.slave.as_deref() == raw.master.as_deref() {
+    owner: &str,
+    path: &str,
+) -> Result<()> {
+    if let Some(other) = &taken[i] {
         return Err(ConfigError::new(
-            k("slave"),
+            path,
             format!(
-                "{:?} is also the master; master and slave must be different axes",
+                "axis {:?} is already in {other}; an axis belongs to at most one pair",
+                axes[i].name
+            ),
+        ));
+    }
+    taken[i] = Some(owner.to_owned());
+    Ok(())
+}
+
+/// `master` and `slave` must name different things.
+fn distinct(prefix: &str, raw: &RawPair) -> Result<()> {
+    if raw.slave.is_some() && raw.slave.as_deref() == raw.master.as_deref() {
+        return Err(ConfigError::new(
+            join(prefix, "slave"),
+            format!(
+                "{:?} is also the master; master and slave must be different",
                 raw.master.as_deref().unwrap_or_default()
             ),
         ));
     }
-    let slave = find("slave", raw.slave.as_deref())?;
+    Ok(())
+}
+
+/// The bilateral law of one master axis and one slave axis from a `[[pair]]` or
+/// `[[arm-pair]]` section at `prefix`: gains for their nominal inertias, the scaling and
+/// hand-off.
+fn law(
+    prefix: &str,
+    raw: &RawPair,
+    master_inertia_kg_m2: f64,
+    slave_inertia_kg_m2: f64,
+) -> Result<(BilateralGains, GainsSource, Option<HandOffSettings>)> {
+    let k = |key: &str| join(prefix, key);
     let raw_gains = required(
         &k("gains"),
         raw.gains.as_ref(),
         "gains = { preset = \"paper-table1\" } or another gains table",
     )?;
-    let (mut g, gains_source) = gains(
+    let (mut g, source) = gains(
         &k("gains"),
         raw_gains,
-        axes[master].nominal.inertia_kg_m2,
-        axes[slave].nominal.inertia_kg_m2,
+        master_inertia_kg_m2,
+        slave_inertia_kg_m2,
     )?;
     g.position_scale = scale(&k("position-scale"), raw.position_scale)?;
     g.force_scale = scale(&k("force-scale"), raw.force_scale)?;
@@ -233,12 +234,117 @@ pub fn pair(
         .as_ref()
         .map(|h| hand_off(&k("hand-off"), h))
         .transpose()?;
+    Ok((g, source, hand_off))
+}
+
+fn section_name(prefix: &str, raw: &RawPair, what: &str) -> Result<String> {
+    let path = join(prefix, "name");
+    name(
+        &path,
+        required(&path, raw.name.as_deref(), what)?,
+        "give a unique, non-empty name",
+    )
+}
+
+/// Validate pair `index`; `taken[i]` names the section that already uses axis i.
+pub fn pair(
+    index: usize,
+    raw: &RawPair,
+    axes: &[AxisSettings],
+    taken: &mut [Option<String>],
+) -> Result<PairSettings> {
+    let prefix = format!("pair[{index}]");
+    let k = |key: &str| join(&prefix, key);
+    let pair_name = section_name(&prefix, raw, "a unique pair name")?;
+    let find = |key: &str, v: Option<&str>| -> Result<usize> {
+        let n = required(&k(key), v, &format!("the {key} axis's name"))?;
+        let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
+        known.iter().position(|a| *a == n).ok_or_else(|| {
+            ConfigError::new(
+                k(key),
+                format!("{n:?} is not an axis; allowed: one of {known:?}"),
+            )
+        })
+    };
+    let master = find("master", raw.master.as_deref())?;
+    claim(taken, master, axes, &prefix, &k("master"))?;
+    distinct(&prefix, raw)?;
+    let slave = find("slave", raw.slave.as_deref())?;
+    claim(taken, slave, axes, &prefix, &k("slave"))?;
+    let (gains, gains_source, hand_off) = law(
+        &prefix,
+        raw,
+        axes[master].nominal.inertia_kg_m2,
+        axes[slave].nominal.inertia_kg_m2,
+    )?;
     Ok(PairSettings {
         name: pair_name,
         master,
         slave,
         gains_source,
-        gains: g,
+        gains,
         hand_off,
     })
+}
+
+/// Validate `[[arm-pair]]` `index`: a master arm and a slave arm joined joint for joint,
+/// the k-th entry of the master's `joints` with the k-th of the slave's, each with the
+/// section's gains (for its own nominal inertias), scaling and hand-off. The pairs are
+/// named `NAME-JOINT` after the master's URDF joint.
+pub fn arm_pair(
+    index: usize,
+    raw: &RawPair,
+    arms: &[ArmSettings],
+    axes: &[AxisSettings],
+    taken: &mut [Option<String>],
+) -> Result<Vec<PairSettings>> {
+    let prefix = format!("arm-pair[{index}]");
+    let k = |key: &str| join(&prefix, key);
+    let pair_name = section_name(&prefix, raw, "a unique arm pair name")?;
+    let find = |key: &str, v: Option<&str>| -> Result<&ArmSettings> {
+        let n = required(&k(key), v, &format!("the {key} arm's name ([[arm]] name)"))?;
+        arms.iter().find(|a| a.name == n).ok_or_else(|| {
+            let known: Vec<&str> = arms.iter().map(|a| a.name.as_str()).collect();
+            ConfigError::new(
+                k(key),
+                format!("{n:?} is not an [[arm]]; allowed: one of {known:?}"),
+            )
+        })
+    };
+    let master = find("master", raw.master.as_deref())?;
+    distinct(&prefix, raw)?;
+    let slave = find("slave", raw.slave.as_deref())?;
+    if master.joints.len() != slave.joints.len() {
+        return Err(ConfigError::new(
+            k("slave"),
+            format!(
+                "arm {:?} has {} joints and the master arm {:?} has {}; an arm pair joins \
+                 two arms joint for joint (pair some joints with [[pair]] sections instead)",
+                slave.name,
+                slave.joints.len(),
+                master.name,
+                master.joints.len()
+            ),
+        ));
+    }
+    let mut pairs = Vec::with_capacity(master.joints.len());
+    for (m, s) in master.joints.iter().zip(&slave.joints) {
+        claim(taken, m.axis, axes, &prefix, &k("master"))?;
+        claim(taken, s.axis, axes, &prefix, &k("slave"))?;
+        let (gains, gains_source, hand_off) = law(
+            &prefix,
+            raw,
+            axes[m.axis].nominal.inertia_kg_m2,
+            axes[s.axis].nominal.inertia_kg_m2,
+        )?;
+        pairs.push(PairSettings {
+            name: format!("{pair_name}-{}", m.urdf_joint),
+            master: m.axis,
+            slave: s.axis,
+            gains_source,
+            gains,
+            hand_off,
+        });
+    }
+    Ok(pairs)
 }

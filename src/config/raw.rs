@@ -20,6 +20,9 @@ pub struct RawConfig {
     pub axis: Vec<RawAxis>,
     pub pair: Vec<RawPair>,
     pub arm: Vec<RawArm>,
+    /// `[[arm-pair]]`: the same keys as `[[pair]]`, with `master` and `slave` naming
+    /// `[[arm]]`s; it stands for one pair per joint.
+    pub arm_pair: Vec<RawPair>,
     pub clutch: RawClutch,
 }
 

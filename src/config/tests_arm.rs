@@ -246,3 +246,91 @@ fn more_arms_than_a_sample_carries_are_refused() {
         "{e}"
     );
 }
+
+fn seven_dof_pair(edit: &dyn Fn(String) -> String) -> Result<Config, String> {
+    use crate::experiment::{arm_case_config_edited, ArmCase};
+    use crate::experiment::{ArmKind, ArmModelChoice, ArmScenario};
+    let case = ArmCase {
+        arm: ArmKind::Slave7Dof,
+        scenario: ArmScenario::Free,
+        model: ArmModelChoice::Coupled,
+        duration_s: 1.0,
+    };
+    arm_case_config_edited(&case, edit).map_err(|e| e.to_string())
+}
+
+fn seven_dof_pair_error(edit: &dyn Fn(String) -> String) -> String {
+    seven_dof_pair(edit).expect_err("expected an error")
+}
+
+/// Replace `from` (which must occur once) in a generated pair file.
+fn replace<'a>(from: &'a str, to: &'a str) -> impl Fn(String) -> String + 'a {
+    move |t: String| {
+        assert_eq!(t.matches(from).count(), 1, "{from:?} in\n{t}");
+        t.replace(from, to)
+    }
+}
+
+#[test]
+fn an_arm_pair_joins_two_arms_joint_for_joint() {
+    let c = seven_dof_pair(&replace(
+        "[arm-pair.gains]",
+        "position-scale = 0.5\nforce-scale = 2.0\nhand-off = { torque-nm = 0.004, after-s = 0.5, grip-torque-nm = 0.008 }\n\n[arm-pair.gains]",
+    ))
+    .unwrap();
+    assert_eq!(c.pairs.len(), 7);
+    for (k, p) in c.pairs.iter().enumerate() {
+        let j = k + 1;
+        assert_eq!(p.name, format!("arm-j{j}"));
+        assert_eq!(c.axes[p.master].name, format!("m-j{j}"));
+        assert_eq!(c.axes[p.slave].name, format!("s-j{j}"));
+        let g = p.bilateral_gains();
+        // The paper's Table I for this joint's own nominal inertias.
+        let mut want = crate::control::BilateralGains::paper_table1(
+            c.axes[p.master].nominal.inertia_kg_m2,
+        );
+        want.slave.inertia_kg_m2 = c.axes[p.slave].nominal.inertia_kg_m2;
+        (want.position_scale, want.force_scale) = (0.5, 2.0);
+        assert_eq!(g, want, "{}", p.name);
+        assert_eq!(p.gains_source, super::GainsSource::PaperTable1);
+        let h = p.hand_off.unwrap();
+        assert_eq!((h.torque_nm, h.after_s, h.grip_torque_nm), (0.004, 0.5, 0.008));
+    }
+    // The daemon's controller gets one pair per joint, and the report names them.
+    let parts = cycle_parts(&c).unwrap();
+    assert_eq!(parts.pairs.len(), 7);
+    assert!(super::report(&c).contains("arm-j7"), "{}", super::report(&c));
+}
+
+#[test]
+fn arm_pair_mistakes_name_the_key() {
+    let e = seven_dof_pair_error(&replace("master = \"master\"\nname = \"arm\"", "master = \"left\"\nname = \"arm\""));
+    assert!(
+        e.contains("arm-pair[0].master") && e.contains("\"left\" is not an [[arm]]; allowed: one of [\"master\", \"slave\"]"),
+        "{e}"
+    );
+    let e = seven_dof_pair_error(&replace("slave = \"slave\"\n\n[arm-pair.gains]", "slave = \"master\"\n\n[arm-pair.gains]"));
+    assert!(e.contains("arm-pair[0].slave") && e.contains("is also the master"), "{e}");
+    // A slave arm with a joint fewer.
+    let e = seven_dof_pair_error(&replace(
+        "[[arm.joints]]\naxis = \"s-j7\"\nrotor-inertia-kg-m2 = 0.00002\nurdf-joint = \"j7\"\nzero-offset-rad = 0.0\n",
+        "",
+    ));
+    assert!(
+        e.contains("arm-pair[0].slave") && e.contains("arm \"slave\" has 6 joints and the master arm \"master\" has 7"),
+        "{e}"
+    );
+    // A joint's axis already in a [[pair]].
+    let e = seven_dof_pair_error(&replace(
+        "[[arm-pair]]",
+        "[[pair]]\nname = \"extra\"\nmaster = \"m-j3\"\nslave = \"s-j3\"\ngains = { preset = \"paper-table1\" }\n\n[[arm-pair]]",
+    ));
+    assert!(
+        e.contains("arm-pair[0].master") && e.contains("axis \"m-j3\" is already in pair[0]"),
+        "{e}"
+    );
+    let e = seven_dof_pair_error(&replace("[arm-pair.gains]", "position-scale = 0.0\n\n[arm-pair.gains]"));
+    assert!(e.contains("arm-pair[0].position-scale") && e.contains("0 is not allowed"), "{e}");
+    let e = seven_dof_pair_error(&replace("[arm-pair.gains]\npreset = \"paper-table1\"", "[arm-pair.gains]\nkp-per-s2 = 1.0"));
+    assert!(e.contains("arm-pair[0].gains.preset"), "{e}");
+}

@@ -19,7 +19,7 @@ fn shipped(name: &str) -> PathBuf {
 /// Keys the hardware example cannot use at the same time as the ones it does use, or
 /// that the schema reads only to refuse them clearly; each must still appear in one of
 /// its comments.
-const ALTERNATIVES: [&str; 28] = [
+const ALTERNATIVES: [&str; 46] = [
     "ipc.event-service",
     "bus.data-bitrate",
     "bus.bit-rate-switch",
@@ -48,6 +48,24 @@ const ALTERNATIVES: [&str; 28] = [
     "arm.rtob-dynamics",
     "arm.dob-inertia-follows-posture",
     "arm.joints.rotor-inertia-kg-m2",
+    "arm-pair.name",
+    "arm-pair.master",
+    "arm-pair.slave",
+    "arm-pair.gains.preset",
+    "arm-pair.gains.kp-per-s2",
+    "arm-pair.gains.kd-per-s",
+    "arm-pair.gains.kf",
+    "arm-pair.gains.master.kp-per-s2",
+    "arm-pair.gains.master.kd-per-s",
+    "arm-pair.gains.master.kf",
+    "arm-pair.gains.slave.kp-per-s2",
+    "arm-pair.gains.slave.kd-per-s",
+    "arm-pair.gains.slave.kf",
+    "arm-pair.position-scale",
+    "arm-pair.force-scale",
+    "arm-pair.hand-off.torque-nm",
+    "arm-pair.hand-off.after-s",
+    "arm-pair.hand-off.grip-torque-nm",
 ];
 
 /// Dotted paths (no indices) of every non-table value in a document.

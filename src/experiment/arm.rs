@@ -295,8 +295,9 @@ fn hand_motion(k: usize, n: usize) -> (f64, f64) {
 }
 
 /// The shipped arm file turned into a pair file: every axis twice (`m-...` master, node
-/// `k+1`; `s-...` slave, node `n+k+1`), two `[[arm]]`s on the same URDF, a `[[pair]]` per
-/// joint with the paper's gains, 1 kHz lockstep, the scenario's hand and disturbances.
+/// `k+1`; `s-...` slave, node `n+k+1`), two `[[arm]]`s on the same URDF joined by an
+/// `[[arm-pair]]` (a pair per joint) with the paper's gains, 1 kHz lockstep, the
+/// scenario's hand and disturbances.
 fn pair_file(case: &ArmCase, urdf_path: &std::path::Path) -> Result<String, ArmExperimentError> {
     let (text, _, _) = case.arm.files();
     let bad = |e: String| ArmExperimentError::Config(e);
@@ -327,7 +328,6 @@ fn pair_file(case: &ArmCase, urdf_path: &std::path::Path) -> Result<String, ArmE
         .clone();
     let n = axes.len();
     let mut new_axes = Vec::with_capacity(2 * n);
-    let mut pairs = Vec::with_capacity(n);
     let joint_name = |a: &toml::Value| {
         let name = a.get("name").and_then(|v| v.as_str()).unwrap_or_default();
         name.split_once('-').map_or(name, |(_, j)| j).to_owned()
@@ -394,15 +394,11 @@ fn pair_file(case: &ArmCase, urdf_path: &std::path::Path) -> Result<String, ArmE
             new_axes.push(toml::Value::Table(a));
         }
     }
-    for a in &axes {
-        let j = joint_name(a);
-        let p: toml::Table = format!(
-            "name = \"{j}\"\nmaster = \"m-{j}\"\nslave = \"s-{j}\"\ngains = {{ preset = \"paper-table1\" }}\n"
-        )
-        .parse()
-        .map_err(|e| bad(format!("{e}")))?;
-        pairs.push(toml::Value::Table(p));
-    }
+    // The two arms joined joint for joint, as a console's file does.
+    let arm_pair: toml::Table =
+        "name = \"arm\"\nmaster = \"master\"\nslave = \"slave\"\ngains = { preset = \"paper-table1\" }\n"
+            .parse()
+            .map_err(|e| bad(format!("{e}")))?;
     let mut arms = Vec::new();
     for (side, name) in [("m", "master"), ("s", "slave")] {
         let mut arm = arm.clone();
@@ -426,12 +422,20 @@ fn pair_file(case: &ArmCase, urdf_path: &std::path::Path) -> Result<String, ArmE
     }
     doc.insert("axis".into(), new_axes.into());
     doc.insert("arm".into(), arms.into());
-    doc.insert("pair".into(), pairs.into());
+    doc.insert("arm-pair".into(), vec![toml::Value::Table(arm_pair)].into());
     toml::to_string(&doc).map_err(|e| bad(format!("{e}")))
 }
 
 /// Load the case's pair file (written with the URDF into a private temporary directory).
 pub fn arm_case_config(case: &ArmCase) -> Result<Config, ArmExperimentError> {
+    arm_case_config_edited(case, &|text| text)
+}
+
+/// [`arm_case_config`] with the pair file's text passed through `edit` first.
+pub fn arm_case_config_edited(
+    case: &ArmCase,
+    edit: &dyn Fn(String) -> String,
+) -> Result<Config, ArmExperimentError> {
     let (_, urdf, stem) = case.arm.files();
     let dir = std::env::temp_dir().join(format!(
         "rtobd-arm-experiment-{}-{}",
@@ -443,7 +447,7 @@ pub fn arm_case_config(case: &ArmCase) -> Result<Config, ArmExperimentError> {
     let urdf_path = dir.join(format!("{stem}.urdf"));
     std::fs::write(&urdf_path, urdf).map_err(io)?;
     let file = dir.join("pair.toml");
-    std::fs::write(&file, pair_file(case, &urdf_path)?).map_err(io)?;
+    std::fs::write(&file, edit(pair_file(case, &urdf_path)?)).map_err(io)?;
     let cfg = Config::load(&file).map_err(|e| ArmExperimentError::Config(e.to_string()));
     std::fs::remove_dir_all(&dir).map_err(io)?;
     cfg

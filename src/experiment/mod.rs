@@ -12,7 +12,7 @@ mod report;
 mod runner;
 
 pub use arm::{
-    arm_case_config, arm_markdown_table, arm_suite, run_arm_case, ArmCase, ArmExperimentError,
+    arm_case_config, arm_case_config_edited, arm_markdown_table, arm_suite, run_arm_case, ArmCase, ArmExperimentError,
     ArmKind, ArmMetrics, ArmModelChoice, ArmScenario, ArmTrace, ARM_RATE_HZ,
 };
 pub use metrics::{rms_and_peak, AxisMetrics, PairMetrics};
