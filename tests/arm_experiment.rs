@@ -9,7 +9,8 @@
 //! - Against a wall, the tip force from the slave's RTOBs follows the true contact force.
 
 use rtobd::experiment::{
-    run_arm_case, ArmCase, ArmKind, ArmMetrics, ArmModelChoice, ArmScenario, ArmTrace,
+    arm_case_config_edited, run_arm_case, run_arm_case_with, ArmCase, ArmKind, ArmMetrics,
+    ArmModelChoice, ArmScenario, ArmTrace,
 };
 
 const SETTLE_S: f64 = 0.5;
@@ -103,4 +104,52 @@ fn the_tip_force_follows_the_wall_force() {
         ArmModelChoice::PerJointCosine,
     );
     assert!(per_joint.tip_force_error_rms_n > m.tip_force_error_rms_n);
+}
+
+/// `[[arm-pair]] position-scale = 0.5` on the 3-DOF pair: every slave joint follows half
+/// its master joint's angle (motor angles, and here the URDF angles: equal gear ratios and
+/// zero offsets), after gliding there at the pair's alignment rate on entering bilateral.
+#[test]
+fn an_arm_pair_scaled_by_half_moves_each_slave_joint_half_its_master_joint() {
+    let case = ArmCase {
+        arm: ArmKind::Master3Dof,
+        scenario: ArmScenario::Free,
+        model: ArmModelChoice::Coupled,
+        duration_s: 4.0,
+    };
+    let cfg = arm_case_config_edited(&case, &|t| {
+        t.replace(
+            "[arm-pair.gains]",
+            "position-scale = 0.5\n\n[arm-pair.gains]",
+        )
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(cfg
+        .pairs
+        .iter()
+        .all(|p| p.bilateral_gains().position_scale == 0.5));
+    let t = run_arm_case_with(&case, &cfg).unwrap_or_else(|e| panic!("{e}"));
+    assert!(t.fault.is_none(), "{:?}", t.fault);
+    let n = cfg.pairs.len();
+    let last_s = 1.0;
+    let from = t.q_rad[0].len() - (last_s / t.period_s) as usize;
+    for k in 0..n {
+        let (m, s) = (&t.q_rad[k][from..], &t.q_rad[n + k][from..]);
+        let swing =
+            m.iter().copied().fold(f64::MIN, f64::max) - m.iter().copied().fold(f64::MAX, f64::min);
+        let worst = m
+            .iter()
+            .zip(s)
+            .map(|(m, s)| (0.5 * m - s).abs())
+            .fold(0.0, f64::max);
+        eprintln!("joint {k}: master swing {swing:.3} rad, worst |q_m/2 - q_s| {worst:.2e} rad");
+        assert!(
+            swing > 0.1,
+            "joint {k}: the hand moved the master ({swing} rad)"
+        );
+        assert!(
+            worst < 1e-3,
+            "joint {k}: slave off half the master by {worst} rad"
+        );
+    }
 }

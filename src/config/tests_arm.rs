@@ -286,38 +286,55 @@ fn an_arm_pair_joins_two_arms_joint_for_joint() {
         assert_eq!(c.axes[p.slave].name, format!("s-j{j}"));
         let g = p.bilateral_gains();
         // The paper's Table I for this joint's own nominal inertias.
-        let mut want = crate::control::BilateralGains::paper_table1(
-            c.axes[p.master].nominal.inertia_kg_m2,
-        );
+        let mut want =
+            crate::control::BilateralGains::paper_table1(c.axes[p.master].nominal.inertia_kg_m2);
         want.slave.inertia_kg_m2 = c.axes[p.slave].nominal.inertia_kg_m2;
         (want.position_scale, want.force_scale) = (0.5, 2.0);
         assert_eq!(g, want, "{}", p.name);
         assert_eq!(p.gains_source, super::GainsSource::PaperTable1);
         let h = p.hand_off.unwrap();
-        assert_eq!((h.torque_nm, h.after_s, h.grip_torque_nm), (0.004, 0.5, 0.008));
+        assert_eq!(
+            (h.torque_nm, h.after_s, h.grip_torque_nm),
+            (0.004, 0.5, 0.008)
+        );
     }
     // The daemon's controller gets one pair per joint, and the report names them.
     let parts = cycle_parts(&c).unwrap();
     assert_eq!(parts.pairs.len(), 7);
-    assert!(super::report(&c).contains("arm-j7"), "{}", super::report(&c));
+    assert!(
+        super::report(&c).contains("arm-j7"),
+        "{}",
+        super::report(&c)
+    );
 }
 
 #[test]
 fn arm_pair_mistakes_name_the_key() {
-    let e = seven_dof_pair_error(&replace("master = \"master\"\nname = \"arm\"", "master = \"left\"\nname = \"arm\""));
+    let e = seven_dof_pair_error(&replace(
+        "master = \"master\"\nname = \"arm\"",
+        "master = \"left\"\nname = \"arm\"",
+    ));
     assert!(
-        e.contains("arm-pair[0].master") && e.contains("\"left\" is not an [[arm]]; allowed: one of [\"master\", \"slave\"]"),
+        e.contains("arm-pair[0].master")
+            && e.contains("\"left\" is not an [[arm]]; allowed: one of [\"master\", \"slave\"]"),
         "{e}"
     );
-    let e = seven_dof_pair_error(&replace("slave = \"slave\"\n\n[arm-pair.gains]", "slave = \"master\"\n\n[arm-pair.gains]"));
-    assert!(e.contains("arm-pair[0].slave") && e.contains("is also the master"), "{e}");
+    let e = seven_dof_pair_error(&replace(
+        "slave = \"slave\"\n\n[arm-pair.gains]",
+        "slave = \"master\"\n\n[arm-pair.gains]",
+    ));
+    assert!(
+        e.contains("arm-pair[0].slave") && e.contains("is also the master"),
+        "{e}"
+    );
     // A slave arm with a joint fewer.
     let e = seven_dof_pair_error(&replace(
         "[[arm.joints]]\naxis = \"s-j7\"\nrotor-inertia-kg-m2 = 0.00002\nurdf-joint = \"j7\"\nzero-offset-rad = 0.0\n",
         "",
     ));
     assert!(
-        e.contains("arm-pair[0].slave") && e.contains("arm \"slave\" has 6 joints and the master arm \"master\" has 7"),
+        e.contains("arm-pair[0].slave")
+            && e.contains("arm \"slave\" has 6 joints and the master arm \"master\" has 7"),
         "{e}"
     );
     // A joint's axis already in a [[pair]].
@@ -329,8 +346,17 @@ fn arm_pair_mistakes_name_the_key() {
         e.contains("arm-pair[0].master") && e.contains("axis \"m-j3\" is already in pair[0]"),
         "{e}"
     );
-    let e = seven_dof_pair_error(&replace("[arm-pair.gains]", "position-scale = 0.0\n\n[arm-pair.gains]"));
-    assert!(e.contains("arm-pair[0].position-scale") && e.contains("0 is not allowed"), "{e}");
-    let e = seven_dof_pair_error(&replace("[arm-pair.gains]\npreset = \"paper-table1\"", "[arm-pair.gains]\nkp-per-s2 = 1.0"));
+    let e = seven_dof_pair_error(&replace(
+        "[arm-pair.gains]",
+        "position-scale = 0.0\n\n[arm-pair.gains]",
+    ));
+    assert!(
+        e.contains("arm-pair[0].position-scale") && e.contains("0 is not allowed"),
+        "{e}"
+    );
+    let e = seven_dof_pair_error(&replace(
+        "[arm-pair.gains]\npreset = \"paper-table1\"",
+        "[arm-pair.gains]\nkp-per-s2 = 1.0",
+    ));
     assert!(e.contains("arm-pair[0].gains.preset"), "{e}");
 }

@@ -488,14 +488,19 @@ fn per_joint_parts(parts: &mut CycleParts, q0: &[JointArray]) {
 
 /// Run one case.
 pub fn run_arm_case(case: &ArmCase) -> Result<ArmTrace, ArmExperimentError> {
+    run_arm_case_with(case, &arm_case_config(case)?)
+}
+
+/// [`run_arm_case`] on `cfg`, the case's pair file as [`arm_case_config_edited`] loads
+/// it with some keys changed.
+pub fn run_arm_case_with(case: &ArmCase, cfg: &Config) -> Result<ArmTrace, ArmExperimentError> {
     let run_err = |e: String| ArmExperimentError::Run(format!("{}: {e}", case.name()));
-    let cfg = arm_case_config(case)?;
-    let mut parts = cycle_parts(&cfg).map_err(|e| run_err(e.to_string()))?;
+    let mut parts = cycle_parts(cfg).map_err(|e| run_err(e.to_string()))?;
     let couplings: Vec<ArmCoupling> = parts.arms.clone();
     if couplings.len() != 2 {
         return Err(run_err(format!("{} arms, expected 2", couplings.len())));
     }
-    let mut bus = sim_bus(&cfg, SimBusMode::Lockstep).map_err(|e| run_err(e.to_string()))?;
+    let mut bus = sim_bus(cfg, SimBusMode::Lockstep).map_err(|e| run_err(e.to_string()))?;
     let q0: Vec<JointArray> = (0..2)
         .map(|i| {
             bus.arm(i)

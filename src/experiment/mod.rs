@@ -12,8 +12,9 @@ mod report;
 mod runner;
 
 pub use arm::{
-    arm_case_config, arm_case_config_edited, arm_markdown_table, arm_suite, run_arm_case, ArmCase, ArmExperimentError,
-    ArmKind, ArmMetrics, ArmModelChoice, ArmScenario, ArmTrace, ARM_RATE_HZ,
+    arm_case_config, arm_case_config_edited, arm_markdown_table, arm_suite, run_arm_case,
+    run_arm_case_with, ArmCase, ArmExperimentError, ArmKind, ArmMetrics, ArmModelChoice,
+    ArmScenario, ArmTrace, ARM_RATE_HZ,
 };
 pub use metrics::{rms_and_peak, AxisMetrics, PairMetrics};
 pub use paper::{paper_suite, Case, DisturbanceKind, VELOCITY_CUTOFF_HZ};
