@@ -19,10 +19,12 @@ use crate::config::Config;
 use crate::control::ArmCoupling;
 use crate::daemon::lifecycle::bring_up;
 use crate::daemon::setup::{cycle_parts, sim_bus, CycleParts};
+use crate::filter::{Discretization, LowPass};
 use crate::model::arm::{JointArray, MAX_ARM_JOINTS};
 use crate::model::GravityModel;
 use crate::rt::{describe_faults, Command, Cycle, Mode, NoTelemetry};
 use crate::sim::{SimBusMode, TipWall, ARM_FRICTION_SMOOTHING_RAD_S};
+use crate::units::hz_to_rad_s;
 use nalgebra::Vector3;
 
 /// The shipped arms, compiled in so that the experiment needs no files.
@@ -219,6 +221,10 @@ pub struct ArmMetrics {
     pub tip_force_error_rms_n: f64,
     /// RMS of `|F_true|`, N.
     pub tip_force_true_rms_n: f64,
+    /// RMS of `|LP(F_true) - F_true|`, N, with `LP` the RTOB's own first-order low-pass
+    /// at [`RTOB_CUTOFF_HZ`]: what an estimate with a perfect model would still miss,
+    /// the observer's bandwidth alone.
+    pub tip_force_low_pass_rms_n: f64,
     /// Largest swing of any joint from its start, rad (how much the hand moved the arm).
     pub max_swing_rad: f64,
 }
@@ -252,6 +258,25 @@ impl ArmMetrics {
             .iter()
             .map(|f| Vector3::from(*f).norm())
             .collect();
+        let mut low_pass = [0; 3].map(|_| {
+            LowPass::new(
+                hz_to_rad_s(RTOB_CUTOFF_HZ),
+                t.period_s,
+                Discretization::default(),
+            )
+        });
+        let tip_lag: Vec<f64> = t
+            .tip_force_true_n
+            .iter()
+            .map(|f| {
+                let mut d = [0.0; 3];
+                for ((d, lp), f) in d.iter_mut().zip(&mut low_pass).zip(f) {
+                    *d = lp.update(*f) - f;
+                }
+                Vector3::from(d).norm()
+            })
+            .collect();
+        let tip_lag = rms(&tip_lag, &zeros);
         let (tip_err, tip_true) = (rms(&tip_err, &zeros), rms(&tip_true, &zeros));
         let max_swing_rad = t
             .q_rad
@@ -267,6 +292,7 @@ impl ArmMetrics {
             rtob_error_rms_pct_rated: pct,
             tip_force_error_rms_n: tip_err,
             tip_force_true_rms_n: tip_true,
+            tip_force_low_pass_rms_n: tip_lag,
             max_swing_rad,
         }
     }
@@ -658,10 +684,11 @@ pub fn arm_markdown_table(rows: &[(ArmCase, ArmTrace, ArmMetrics)]) -> String {
         };
         let tip = if case.scenario == ArmScenario::Contact && trace.fault.is_none() {
             format!(
-                "{:.3} / {:.3} ({:.1} %)",
+                "{:.3} / {:.3} ({:.1} %; low-pass alone {:.1} %)",
                 m.tip_force_error_rms_n,
                 m.tip_force_true_rms_n,
-                100.0 * m.tip_force_error_rms_n / m.tip_force_true_rms_n
+                100.0 * m.tip_force_error_rms_n / m.tip_force_true_rms_n,
+                100.0 * m.tip_force_low_pass_rms_n / m.tip_force_true_rms_n
             )
         } else {
             "–".to_owned()
@@ -672,4 +699,35 @@ pub fn arm_markdown_table(rows: &[(ArmCase, ArmTrace, ArmMetrics)]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_low_pass_floor_of_a_force_step_is_the_filters_own_lag() {
+        // A 1 N step at the first sample: the RTOB's ZOH low-pass gives 1 - p^(k+1) at
+        // sample k, so its shortfall is p^(k+1), p = exp(-2*pi*60 Hz*1 ms).
+        let n = 100;
+        let t = ArmTrace {
+            period_s: 1e-3,
+            t_s: vec![0.0; n],
+            tip_force_n: vec![[1.0, 0.0, 0.0]; n],
+            tip_force_true_n: vec![[1.0, 0.0, 0.0]; n],
+            ..Default::default()
+        };
+        let m = ArmMetrics::of(&t, 0.0);
+        let p = (-std::f64::consts::TAU * 60.0 * 1e-3).exp();
+        let sum2: f64 = (0..n).map(|k| p.powi(2 * (k as i32 + 1))).sum();
+        let want = (sum2 / n as f64).sqrt();
+        assert!(
+            (m.tip_force_low_pass_rms_n - want).abs() < 1e-12 * want,
+            "{m:?} vs {want}"
+        );
+        assert_eq!(
+            (m.tip_force_error_rms_n, m.tip_force_true_rms_n),
+            (0.0, 1.0)
+        );
+    }
 }
