@@ -85,6 +85,10 @@ fn daemon_cycle(rate_hz: u64, cycles: u64) -> (Histogram, Histogram, u64, u64, O
         RigBuilder::cia402(&[1, 2]).pair()
     };
     b.period_us = 1_000_000 / rate_hz;
+    // The drives' SYNC watchdog at the rig's 200 ms, as their RPDO and host-heartbeat
+    // watchdogs, instead of three periods: in real time a host stall of a few ms would
+    // otherwise fault them (0x8100, SYNC lost) and end the measured work.
+    b.sync_watchdog_ms = Some(u32::from(b.drive_watchdog_ms));
     let bus = SimBus::new(SimBusMode::RealTime, b.sim_drives());
     let mut rig = b.build(bus, NoTelemetry);
     rig.cycle.enable_drives();

@@ -87,6 +87,9 @@ pub struct RigBuilder {
     /// The simulated CiA 402 drives have holding brakes (engaged outside Operation
     /// Enabled).
     pub holding_brake: bool,
+    /// The simulated CiA 402 drives' SYNC watchdog, ms; `None`: three communication
+    /// cycle periods (the drives' default).
+    pub sync_watchdog_ms: Option<u32>,
     /// CiA 402: the PDOs the start-up plan installs and the codecs decode.
     pub pdo_mapping: CstPdoMapping,
     /// The clutch pedal's frame and bit, if any.
@@ -123,6 +126,7 @@ impl RigBuilder {
             boot_time_us: 0,
             boot_timeout_ms: 2000,
             holding_brake: false,
+            sync_watchdog_ms: None,
             overrun_storm: 50,
             pdo_mapping: CstPdoMapping::Standard,
             clutch_pedal: None,
@@ -188,6 +192,8 @@ impl RigBuilder {
                         (c.nominal, c.environment) = (nominal, environment);
                         c.boot_time_us = self.boot_time_us;
                         c.holding_brake = self.holding_brake;
+                        c.watchdog_timeout_us =
+                            self.sync_watchdog_ms.map(|ms| u64::from(ms) * 1000);
                         SimDriveConfig::Cia402(c)
                     }
                     RigDrives::MitDamiao => {
