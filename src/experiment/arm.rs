@@ -462,9 +462,12 @@ pub fn arm_case_config_edited(
     case: &ArmCase,
     edit: &dyn Fn(String) -> String,
 ) -> Result<Config, ArmExperimentError> {
+    // One directory per call: the same case may be loaded by several threads at once.
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let (_, urdf, stem) = case.arm.files();
     let dir = std::env::temp_dir().join(format!(
-        "rtobd-arm-experiment-{}-{}",
+        "rtobd-arm-experiment-{}-{}-{call}",
         case.name(),
         std::process::id()
     ));
