@@ -9,7 +9,7 @@
 //! `theta` the motor angle), and a URDF joint torque `tau` is `(r/eta)*tau` at the motor,
 //! as for the single-joint model (eq. 12).
 
-use super::axis::AxisSettings;
+use super::axis::{axis_named, AxisSettings};
 use super::check::{finite, join, name, num, positive, required, Result};
 use super::raw::RawArm;
 use super::{Config, ConfigError};
@@ -110,7 +110,6 @@ pub fn arm(
             "is empty; map every revolute joint of the URDF to an axis",
         ));
     }
-    let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
     let mut joints: Vec<ArmJointSettings> = Vec::with_capacity(raw_joints.len());
     for (j, raw_joint) in raw_joints.iter().enumerate() {
         let jk = |key: &str| format!("{prefix}.joints[{j}].{key}");
@@ -134,12 +133,7 @@ pub fn arm(
             raw_joint.axis.as_deref(),
             "the driving axis's name",
         )?;
-        let axis = known.iter().position(|a| *a == axis_name).ok_or_else(|| {
-            ConfigError::new(
-                jk("axis"),
-                format!("{axis_name:?} is not an axis; allowed: one of {known:?}"),
-            )
-        })?;
+        let axis = axis_named(&jk("axis"), axis_name, axes)?;
         if let Some(other) = taken[axis] {
             return Err(ConfigError::new(
                 jk("axis"),

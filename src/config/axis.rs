@@ -66,6 +66,19 @@ impl AxisSettings {
 }
 
 /// The protocol as the file spells it.
+/// The index of the axis called `axis_name`, or an error at `path` listing the axes.
+pub fn axis_named(path: &str, axis_name: &str, axes: &[AxisSettings]) -> Result<usize> {
+    axes.iter()
+        .position(|a| a.name == axis_name)
+        .ok_or_else(|| {
+            let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
+            ConfigError::new(
+                path,
+                format!("{axis_name:?} is not an axis; allowed: one of {known:?}"),
+            )
+        })
+}
+
 pub fn protocol_name(p: ProtocolKind) -> &'static str {
     match p {
         ProtocolKind::Cia402Cst => "cia402",

@@ -1,7 +1,7 @@
 //! `[[pair]]`: a master and a slave axis under bilateral control.
 
 use super::arm::ArmSettings;
-use super::axis::AxisSettings;
+use super::axis::{axis_named, AxisSettings};
 use super::check::{finite, join, name, num, positive, real_or, required, Result};
 use super::raw::{GainsPreset, RawGains, RawHandOff, RawPair, RawSideGains};
 use super::ConfigError;
@@ -258,13 +258,7 @@ pub fn pair(
     let pair_name = section_name(&prefix, raw, "a unique pair name")?;
     let find = |key: &str, v: Option<&str>| -> Result<usize> {
         let n = required(&k(key), v, &format!("the {key} axis's name"))?;
-        let known: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
-        known.iter().position(|a| *a == n).ok_or_else(|| {
-            ConfigError::new(
-                k(key),
-                format!("{n:?} is not an axis; allowed: one of {known:?}"),
-            )
-        })
+        axis_named(&k(key), n, axes)
     };
     let master = find("master", raw.master.as_deref())?;
     claim(taken, master, axes, &prefix, &k("master"))?;
